@@ -114,6 +114,32 @@ def _codec() -> Any:
     return mav
 
 
+class _Outbox:
+    """The file of the sending codec: what ``MAVLink.send`` writes is kept, to go out in one
+    piece (one TCP send per frame)."""
+
+    def __init__(self) -> None:
+        self.buf = bytearray()
+
+    def write(self, data: bytes) -> None:
+        self.buf += data
+
+    def take(self) -> bytes:
+        out = bytes(self.buf)
+        self.buf.clear()
+        return out
+
+
+def _sender() -> Any:
+    """The connection's sending codec: ``MAVLink.send`` numbers each message (``seq`` + 1 mod
+    256 per message: MAVLink's packet serialization, mavlink.io/en/guide/serialization.html,
+    byte 4 ``seq``, "used to detect packet loss; components increment value for each message
+    sent"; ``MAVLink_message.pack`` alone does not count) and writes it to an :class:`_Outbox`.
+    Kept apart from the parser (``_Session.mav``, started afresh after an error), so that the
+    numbering goes on whatever PX4 sends."""
+    return mavlink.MAVLink(_Outbox(), srcSystem=SYSTEM_ID, srcComponent=COMPONENT_ID)
+
+
 @dataclass
 class _Session:
     """One PX4 connection: its clock, its codec, and where the lockstep stands."""
@@ -122,7 +148,10 @@ class _Session:
     #: model time PX4's clock counts from (its connection)
     base_ns: int
     clock: FrameClock
+    #: the parser of what PX4 sends (started afresh after an error)
     mav: Any = field(default_factory=_codec)
+    #: the codec of what goes to PX4 (its sequence numbers)
+    tx: Any = field(default_factory=_sender)
     #: PX4 has sent a valid MAVLink message
     started: bool = False
     heartbeats: int = 0
@@ -558,16 +587,16 @@ class Px4HilLink(Device):
         )
 
     def _send(self, msgs: list[Any], t_ns: int) -> None:
-        """Pack ``msgs`` with the connection's codec (its sequence numbers), log each, and
-        write them in one piece."""
+        """Encode ``msgs`` with the connection's sending codec (the next sequence number each:
+        :func:`_sender`), log each, and write them in one piece."""
         s = self.session
         if s is None:
             return
-        packets = []
+        tx = s.tx
         for m in msgs:
-            packets.append(bytes(m.pack(s.mav)))
+            tx.send(m)
             self._log(self._tx_ch, t_ns, m)
-        if not self.server.send(b"".join(packets)):
+        if not self.server.send(tx.file.take()):
             self.count("send_dropped")
 
     def _log(self, channel: int, t_ns: int, msg: Any) -> None:

@@ -35,6 +35,16 @@ def controls16(values: Sequence[float] = ()) -> list[float]:
     return [float(v) for v in values] + [0.0] * (16 - len(values))
 
 
+class _Socket:
+    """The codec's file: each message written to the connection whole."""
+
+    def __init__(self, sock: socket.socket) -> None:
+        self.sock = sock
+
+    def write(self, data: bytes) -> None:
+        self.sock.sendall(data)
+
+
 class Px4Client:
     """One connection to the simulator, as PX4 makes it."""
 
@@ -42,7 +52,10 @@ class Px4Client:
         self.sock = socket.create_connection((host, port), timeout=timeout_s)
         self.sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         self.timeout_s = timeout_s
-        self.mav = mavlink.MAVLink(None, srcSystem=SYSTEM_ID, srcComponent=COMPONENT_ID)
+        # MAVLink.send numbers each message (seq + 1 mod 256), as PX4 does: it writes here
+        self.mav = mavlink.MAVLink(
+            _Socket(self.sock), srcSystem=SYSTEM_ID, srcComponent=COMPONENT_ID
+        )
         self.mav.robust_parsing = True
         self.inbox: deque[Any] = deque()
         #: every message received, in order
@@ -52,7 +65,7 @@ class Px4Client:
     # --- out ---------------------------------------------------------------------------------
 
     def send(self, msg: Any) -> None:
-        self.sock.sendall(bytes(msg.pack(self.mav)))
+        self.mav.send(msg)
 
     def send_raw(self, data: bytes) -> None:
         self.sock.sendall(data)

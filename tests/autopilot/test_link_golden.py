@@ -82,12 +82,14 @@ def test_the_ardupilot_link_says_and_logs_what_it_did(tmp_path: Path, wait: str)
     _check("ardupilot_link.json", {"wire": wire, "log": logged})
 
 
-def _frame_only(packet: str) -> str:
-    """A MAVLink 2 packet (hex) without its sequence number and CRC, which would depend on where
-    the COMMAND_ACK fell among the frames' messages (when PX4's COMMAND_LONG was read: wall
-    time). (The link packs every message with sequence number 0 today: ``pack`` does not count.)"""
+def _frame_only(packet: str, seq: int) -> str:
+    """A MAVLink 2 packet (hex) numbered ``seq`` and without its CRC (which covers the number):
+    the number it has among the messages that are not COMMAND_ACKs. The ACK falls among the
+    frames' messages where PX4's COMMAND_LONG was read (wall time) and takes a number of the
+    link's one sequence; what the link really sent is checked exactly beside (consecutive
+    numbers, the log's bytes the wire's)."""
     raw = bytearray.fromhex(packet)
-    raw[4] = 0
+    raw[4] = seq % 256
     return raw[:-2].hex()
 
 
@@ -95,21 +97,25 @@ def test_the_px4_link_says_and_logs_what_it_did(tmp_path: Path) -> None:
     """PX4's start (HEARTBEAT, the state interval), then lockstep frames answered with zero
     controls (so that the freewheeling start, which depends on the wall clock, cannot change
     what follows): every message out but the COMMAND_ACK, on the wire and in the log (each
-    without its sequence number and CRC: :func:`_frame_only`), and what came in, logged."""
-    wire: list[str] = []
+    numbered as if the ACK took no number and without its CRC: :func:`_frame_only`), and what
+    came in, logged. What went out is numbered 0, 1, 2, … (the ACK included: MAVLink's ``seq``
+    counts every message) and logged byte for byte as it was sent."""
     with link_bridge(tmp_path, bridge=px4_bridge()) as b, Px4Client(b.port) as px4:
         px4.heartbeat()
         px4.set_state_interval(5000)
         px4.frames(100)
         end = px4.sensor()  # the next frame went: everything before it has come
-        for m in px4.received:
-            ack = m.get_type() == "COMMAND_ACK"
-            if not ack and int(getattr(m, "time_usec", 0)) <= int(end.time_usec):
-                wire.append(_frame_only(bytes(m.get_msgbuf()).hex()))
-    tx = _logged(b.mcap, ["/autopilot/tx"])["/autopilot/tx"]
-    tx = [m for m in tx if m["data"]["name"] != "COMMAND_ACK"]
-    for m in tx:
-        m["data"]["data"] = _frame_only(m["data"]["data"])
+        seen = [m for m in px4.received if int(getattr(m, "time_usec", 0)) <= int(end.time_usec)]
+    assert [m.get_seq() for m in seen] == [k % 256 for k in range(len(seen))]
+    assert sum(m.get_type() == "COMMAND_ACK" for m in seen) == 1
+    sent = [bytes(m.get_msgbuf()).hex() for m in seen]
+    frames = [pkt for pkt, m in zip(sent, seen, strict=True) if m.get_type() != "COMMAND_ACK"]
+    wire = [_frame_only(pkt, k) for k, pkt in enumerate(frames)]
+    tx_all = _logged(b.mcap, ["/autopilot/tx"])["/autopilot/tx"]
+    assert [m["data"]["data"] for m in tx_all[: len(sent)]] == sent
+    tx = [m for m in tx_all if m["data"]["name"] != "COMMAND_ACK"]
+    for k, m in enumerate(tx):
+        m["data"]["data"] = _frame_only(m["data"]["data"], k)
     # only what the wire test saw (the log may hold one frame more, sent as the bridge stopped)
     logged = {"/autopilot/tx": tx[: len(wire)]}
     # what came in, without the model time it was read at (the first answer may come after

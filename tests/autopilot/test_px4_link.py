@@ -338,3 +338,44 @@ def test_every_message_in_and_out_is_in_the_log(tmp_path: Path) -> None:
     assert [m["name"] for m in tx[: len(sent)]] == [m.get_type() for m in sent]
     assert bytes.fromhex(tx[0]["data"]) == bytes(sent[0].get_msgbuf())
     assert tx[-1]["name"] == "HIL_SENSOR" and tx[-1]["fields"]["id"] == 0
+
+
+def test_every_message_out_has_the_next_sequence_number_pymavlink_counts_no_loss(
+    tmp_path: Path,
+) -> None:
+    """MAVLink's ``seq`` goes up by one per message sent, mod 256 (mavlink.io, packet
+    serialization: "used to detect packet loss"): pymavlink's own connection, playing PX4 over
+    the TCP link, sees > 256 messages numbered without a gap and counts no loss."""
+    from pymavlink import mavutil
+
+    with _bridge(tmp_path) as b:
+        conn = mavutil.mavlink_connection(
+            f"tcp:127.0.0.1:{b.port}", source_system=1, source_component=1, autoreconnect=False
+        )
+        try:
+            conn.mav.heartbeat_send(mavlink.MAV_TYPE_SUBMARINE, mavlink.MAV_AUTOPILOT_PX4, 0, 0, 0)
+            conn.mav.command_long_send(
+                0, 0, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
+                mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION, 5000, 0, 0, 0, 0, 0,
+            )  # fmt: skip
+            got: list[tuple[str, int]] = []
+            sensors = 0
+            while sensors < 200:
+                m = conn.recv_match(blocking=True, timeout=10)
+                assert m is not None, f"no message from the link after {len(got)}"
+                got.append((m.get_type(), m.get_seq()))
+                if m.get_type() == "HIL_SENSOR":
+                    sensors += 1
+                    conn.mav.hil_actuator_controls_send(
+                        m.time_usec, controls16(), mavlink.MAV_MODE_FLAG_SAFETY_ARMED, 1
+                    )
+            loss, count, errors = conn.mav_loss, conn.mav_count, conn.mav.total_receive_errors
+            percent = conn.packet_loss()
+        finally:
+            conn.close()
+    assert len(got) > 256  # the numbers wrapped at least once
+    first = got[0][1]
+    assert [s for _, s in got] == [(first + k) % 256 for k in range(len(got))]
+    assert first == 0  # a connection's first message
+    assert {k for k, _ in got} >= {"HIL_SENSOR", "HIL_STATE_QUATERNION", "COMMAND_ACK"}
+    assert (loss, count, errors, percent) == (0, len(got), 0, 0)
