@@ -23,7 +23,6 @@ bytes and the reason, and ``/events``, rate-limited), never answered and never a
 
 from __future__ import annotations
 
-import collections
 import functools
 import select
 import time
@@ -38,6 +37,7 @@ from hilbridge.log.autopilot_schemas import (
     AUTOPILOT_SERVO_SCHEMA_NAME,
     AUTOPILOT_STATE_SCHEMA_NAME,
 )
+from hilbridge.log.deferred import writer
 from hilbridge.log.schemas import LogLevel
 from hilbridge.log.topics import AUTOPILOT_SERVO_TOPIC, AUTOPILOT_STATE_TOPIC
 from hilbridge.model.esc import EscMap
@@ -96,6 +96,8 @@ class ArduPilotJsonLink(Device):
         rec = ctx.recorder
         self._servo_ch = rec.channel(AUTOPILOT_SERVO_TOPIC, AUTOPILOT_SERVO_SCHEMA_NAME)
         self._state_ch = rec.channel(AUTOPILOT_STATE_TOPIC, AUTOPILOT_STATE_SCHEMA_NAME)
+        # /autopilot/servo's JSON is formatted by the recorder's process, off the frame
+        self._write_format = writer(rec, "write_format")
         self.clock = FrameClock()
         self.frame_count: int | None = None
         self.thrust: tuple[float, ...] = (0.0,) * len(esc.names)
@@ -104,7 +106,6 @@ class ArduPilotJsonLink(Device):
         #: model time SITL's timestamps count from (moved at a restart)
         self._base_ns = 0
         self._reply: bytes | None = None
-        self._pending: collections.deque[tuple[bytes, Address]] = collections.deque()
         self._rng_m: float | None = None
         self._stall = StallWatch(
             "no frame for {:.0f} s: the autopilot stopped or is paused (model time waits for it)"
@@ -117,29 +118,26 @@ class ArduPilotJsonLink(Device):
         are answered while waiting. With ``spin_s`` > 0 the socket is polled without blocking
         for that long before the wait blocks (no wake-up to pay, at the cost of a busy core)."""
         end = time.monotonic() + timeout_s
-        udp, pending = self.udp, self._pending
+        udp, fd, spin_s = self.udp, self.udp.fileno(), self.spin_s
         while True:
-            while pending:
-                data, addr = pending.popleft()
-                step = self._take(data, addr, t_ns)
+            got = None
+            if spin_s > 0.0:
+                got = self._spin(udp, min(end, time.monotonic() + spin_s))
+            if got is None:
+                remaining = end - time.monotonic()
+                if remaining <= 0 or self.closed:
+                    if self.frame_count is not None:
+                        self._stall.waited(self.note, t_ns, timeout_s)
+                    return None
+                # the answer just went out, so nothing is there yet: wait first, then read
+                if select.select([fd], [], [], remaining)[0]:
+                    got = udp.receive()
+            if got is not None:
+                step = self._take(got[0], got[1], t_ns)
                 if step is not None:
-                    self._stall.resumed(self.note, t_ns)
+                    if self._stall.idle_s:  # it waited (a whole WAIT_S) since the last frame
+                        self._stall.resumed(self.note, t_ns)
                     return step
-            if self.spin_s > 0.0:
-                got = self._spin(udp, min(end, time.monotonic() + self.spin_s))
-                if got is not None:
-                    pending.append(got)
-                    continue
-            remaining = end - time.monotonic()
-            if remaining <= 0 or self.closed:
-                if self.frame_count is not None:
-                    self._stall.waited(self.note, t_ns, timeout_s)
-                return None
-            # the answer just went out, so nothing is there yet: wait first, then read
-            if select.select([udp.fileno()], [], [], remaining)[0]:
-                got = udp.receive()
-                if got is not None:
-                    pending.append(got)
 
     @staticmethod
     def _spin(udp: UdpPort, until: float) -> tuple[bytes, Address] | None:
@@ -189,7 +187,7 @@ class ArduPilotJsonLink(Device):
         kind = frame_kind(self.frame_count, packet.frame_count)
         self.count(_COUNTER[kind])
         if kind is FrameKind.DUPLICATE:
-            self._log_servo(t_ns, _servo_json(packet, kind, (), 0, t_ns))
+            self._log_taken(packet, kind, (), 0, t_ns)
             if self._reply is not None:
                 self.peer = addr
                 self._send(self._reply, t_ns, resent=True)
@@ -216,7 +214,7 @@ class ArduPilotJsonLink(Device):
         self.frame_count, self.peer = packet.frame_count, addr
         self.thrust = self.esc.thrusts(packet.pwm_us)
         step = self.clock.advance(packet.frame_rate_hz)
-        self._log_servo(t_ns, _servo_json(packet, kind, self.thrust, step, t_ns))
+        self._log_taken(packet, kind, self.thrust, step, t_ns)
         return step
 
     def _send(self, line: bytes, t_ns: int, *, resent: bool) -> None:
@@ -237,11 +235,37 @@ class ArduPilotJsonLink(Device):
             self.ctx.wall_ns(),
         )
 
-    def _log_servo(self, t_ns: int, message: dict[str, Any] | bytes) -> None:
-        """``message``: the fields (``t`` added here), or their JSON (with ``t``)."""
-        if isinstance(message, dict):
-            message["t"] = t_ns / NS_PER_S
+    def _log_servo(self, t_ns: int, message: dict[str, Any]) -> None:
+        """A ``/autopilot/servo`` message of these fields (``t`` added here)."""
+        message["t"] = t_ns / NS_PER_S
         self.ctx.recorder.write(self._servo_ch, t_ns, message, self.ctx.wall_ns())
+
+    def _log_taken(
+        self,
+        packet: ServoPacket,
+        kind: FrameKind,
+        thrust: tuple[float, ...],
+        step_ns: int,
+        t_ns: int,
+    ) -> None:
+        """The ``/autopilot/servo`` message of a packet taken (its fields: the schema's), its
+        JSON left to the recorder (:func:`_servo_format`)."""
+        pwm = packet.pwm_us
+        self._write_format(
+            self._servo_ch,
+            t_ns,
+            _servo_format(len(pwm), len(thrust)),
+            (
+                packet.frame_count,
+                packet.frame_rate_hz,
+                kind.value,
+                *pwm,
+                *thrust,
+                step_ns,
+                t_ns / NS_PER_S,
+            ),
+            self.ctx.wall_ns(),
+        )
 
     # --- the device's other hooks ------------------------------------------------------------
 
@@ -273,24 +297,6 @@ def _servo_format(channels: int, thrusters: int) -> str:
         + ",".join(["%.6f"] * thrusters)
         + '],"step_ns":%d,"t":%r}'
     )
-
-
-def _servo_json(
-    packet: ServoPacket, kind: FrameKind, thrust: tuple[float, ...], step_ns: int, t_ns: int
-) -> bytes:
-    """The ``/autopilot/servo`` message of a packet taken (its fields: the schema's)."""
-    return (
-        _servo_format(len(packet.pwm_us), len(thrust))
-        % (
-            packet.frame_count,
-            packet.frame_rate_hz,
-            kind.value,
-            *packet.pwm_us,
-            *thrust,
-            step_ns,
-            t_ns / NS_PER_S,
-        )
-    ).encode()
 
 
 def _exact_imu(truth: Truth, g: float) -> tuple[Vec3, Vec3]:

@@ -71,6 +71,10 @@ class EscMap:
         self.reversed = tuple(t.reversed for t in vehicle.thrusters)
         self._pairs = tuple(zip(self.channels, self.reversed, strict=True))
         self._last_channel = max(self.channels, default=-1)
+        # the curve's value per pulse, remembered: an autopilot sends whole microseconds (a
+        # servo packet's uint16), so a frame costs a dict lookup per thruster, not a search
+        memo = {rev: _Memo(self.curve, rev) for rev in (False, True)}
+        self._lookup = tuple((memo[rev], c) for c, rev in self._pairs)
 
     def thrust(self, index: int, pwm_us: float) -> float:
         """Thrust (N) of thruster ``index`` (profile order) for a pulse on its channel."""
@@ -79,8 +83,26 @@ class EscMap:
     def thrusts(self, channels_us: Sequence[float]) -> tuple[float, ...]:
         """Thrust per thruster (profile order) from all servo channels' pulses (channel 1
         first); a thruster whose channel is beyond the packet gets no pulse (0 N)."""
-        thrust = self.curve.thrust
         if len(channels_us) > self._last_channel:  # every thruster's channel is in the packet
-            return tuple([thrust(channels_us[c], rev) for c, rev in self._pairs])
+            return tuple([memo[channels_us[c]] for memo, c in self._lookup])
         n = len(channels_us)
-        return tuple(thrust(channels_us[c], rev) if c < n else 0.0 for c, rev in self._pairs)
+        return tuple(memo[channels_us[c]] if c < n else 0.0 for memo, c in self._lookup)
+
+
+#: at most this many pulses remembered per direction (a servo packet's pulses are uint16s:
+#: at most 65 536; other callers may pass any float)
+MEMO_PULSES = 1 << 16
+
+
+class _Memo(dict[float, float]):
+    """One direction's thrust per pulse (:meth:`EscCurve.thrust`), computed at its first use."""
+
+    def __init__(self, curve: EscCurve, reversed: bool) -> None:
+        super().__init__()
+        self.curve, self.reversed = curve, reversed
+
+    def __missing__(self, pwm_us: float) -> float:
+        thrust = self.curve.thrust(pwm_us, self.reversed)
+        if len(self) < MEMO_PULSES:
+            self[pwm_us] = thrust
+        return thrust

@@ -42,6 +42,7 @@ import struct
 from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import StrEnum
+from typing import NamedTuple
 
 from hilbridge.model.frames import quaternion_from_euler, rotation_zyx_floats
 from hilbridge.model.truth import Truth
@@ -57,6 +58,8 @@ _FORMS = {
     _HEADER.size + 2 * 32: (32, MAGIC_32),
 }
 _PWM = {n: struct.Struct(f"<{n}H") for n, _ in _FORMS.values()}
+#: packet length → the whole packet's layout (header and pulses in one unpack)
+_PACKET = {size: struct.Struct(f"<HHI{n}H") for size, (n, _) in _FORMS.items()}
 #: the longest datagram kept in a Rejected (the longest valid packet)
 MAX_PACKET = max(_FORMS)
 
@@ -64,9 +67,9 @@ Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
 
 
-@dataclass(frozen=True, slots=True)
-class ServoPacket:
-    """One servo packet: the frame's rate and count and every channel's pulse (µs)."""
+class ServoPacket(NamedTuple):
+    """One servo packet: the frame's rate and count and every channel's pulse (µs). (A named
+    tuple: made once per frame, and a frozen dataclass costs a microsecond more to make.)"""
 
     magic: int
     frame_rate_hz: int
@@ -96,8 +99,9 @@ def decode_servo(data: bytes) -> ServoPacket | Rejected:
             f"servo packet of {len(data)} bytes: the 16-channel form has 40, the 32-channel 72",
             bytes(data[:MAX_PACKET]),
         )
-    channels, expected = form
-    magic, rate, count = _HEADER.unpack_from(data)
+    expected = form[1]
+    fields = _PACKET[len(data)].unpack(data)
+    magic, rate, count = fields[0], fields[1], fields[2]
     if magic != expected:
         known = {MAGIC_16: "16-channel", MAGIC_32: "32-channel"}.get(magic)
         why = f"the {known} magic in a {len(data)}-byte packet" if known else "an unknown magic"
@@ -106,7 +110,7 @@ def decode_servo(data: bytes) -> ServoPacket | Rejected:
         )
     if rate == 0:
         return Rejected(ErrorKind.BAD_VALUE, "frame_rate 0 Hz: no step to take", bytes(data))
-    return ServoPacket(magic, rate, count, _PWM[channels].unpack_from(data, _HEADER.size))
+    return ServoPacket(magic, rate, count, fields[3:])
 
 
 class FrameKind(StrEnum):
@@ -195,7 +199,7 @@ def timestamp_text(t_ns: int) -> str:
 #: the state line up to the range finder: one %-format for the whole line (a format per value
 #: and the joins cost more than the rest of a frame's answer)
 _STATE_LINE = (
-    '\n{"timestamp":%s,"imu":{"gyro":[%.9g,%.9g,%.9g],"accel_body":[%.9g,%.9g,%.9g]},'
+    '\n{"timestamp":%d.%09d,"imu":{"gyro":[%.9g,%.9g,%.9g],"accel_body":[%.9g,%.9g,%.9g]},'
     '"position":[%.9g,%.9g,%.9g],"velocity":[%.9g,%.9g,%.9g],"quaternion":[%.9g,%.9g,%.9g,%.9g]'
 )
 _FIELDS = (
@@ -218,11 +222,21 @@ def state_line(
 ) -> bytes:
     """The reply line, ``\\n{...}\\n``, of these fields (:class:`SitlState`'s). Raises
     ValueError for a non-finite value (a model bug: SITL would read garbage, or nothing)."""
-    values = (*gyro_rad_s, *accel_body_m_s2, *position_ned_m, *velocity_ned_m_s, *quaternion_wxyz)
+    if t_ns < 0:
+        raise ValueError(f"timestamp must be >= 0 ns, got {t_ns}")
+    # the timestamp as :func:`timestamp_text` writes it: whole seconds, nine decimals
+    values = (
+        *divmod(t_ns, NS_PER_S),
+        *gyro_rad_s,
+        *accel_body_m_s2,
+        *position_ned_m,
+        *velocity_ned_m_s,
+        *quaternion_wxyz,
+    )
     if not math.isfinite(sum(values)):  # one test for all (a sum of finite ones may overflow)
         for key, a, b in _FIELDS:
-            _vec(values[a:b], key)
-    line = _STATE_LINE % (timestamp_text(t_ns), *values)
+            _vec(values[2 + a : 2 + b], key)
+    line = _STATE_LINE % values
     if rng_1_m is not None:
         line += ',"rng_1":' + _vec((rng_1_m,), "rng_1")[1:-1]
     return (line + "}\n").encode("ascii")

@@ -20,6 +20,7 @@ from typing import Any
 
 from hilbridge.devices.base import Device
 from hilbridge.log.recorder import Recorder
+from hilbridge.log.sink import RecorderLink
 from hilbridge.model.vehicle import load_vehicle
 from hilbridge.profiles.bridge import Autopilot, BridgeProfile, Mavlink, load_bridge_profile
 from hilbridge.runtime.bridge import Parts, build
@@ -73,10 +74,13 @@ def link_bridge(
     seed: int = 7,
     duration_s: float | None = None,
     port: int | None = None,
+    recorder_process: bool = False,
 ) -> Iterator[LinkBridge]:
     """The bridge (default: the ardusub bridge without its ptys) built and looping in a
     thread until the block ends (or ``duration_s`` of model time); the log closed after. The
-    link listens on ``port`` (default: a free one)."""
+    link listens on ``port`` (default: a free one). ``recorder_process``: the recorder in a
+    process of its own (:class:`~hilbridge.log.sink.RecorderLink`, as ``hilbridge run`` has
+    it: the deferred records formatted there), else in this one."""
     profile = bridge or ardusub_bridge()
     if port is None:
         port = free_tcp_port() if profile.autopilot.kind == "px4-hil" else free_udp_port()
@@ -85,7 +89,7 @@ def link_bridge(
     mcap = tmp / "link.mcap"
     run_dir = tmp / "run"
     run_dir.mkdir(mode=0o700, parents=True)
-    with Recorder(mcap) as rec:
+    with RecorderLink(mcap) if recorder_process else Recorder(mcap) as rec:
         parts = build(load_vehicle(vehicle), profile, rec, FastClock(), seed=seed, run_dir=run_dir)
         loop = threading.Thread(target=parts.emulator.run, args=(duration_s,), daemon=True)
         loop.start()

@@ -48,15 +48,23 @@ def _logged(mcap: Path, topics: list[str]) -> dict[str, list[Any]]:
     return out
 
 
-@pytest.mark.parametrize("wait", ["block", "spin"])
-def test_the_ardupilot_link_says_and_logs_what_it_did(tmp_path: Path, wait: str) -> None:
+@pytest.mark.parametrize(
+    ("wait", "recorder_process"), [("block", False), ("spin", False), ("block", True)]
+)
+def test_the_ardupilot_link_says_and_logs_what_it_did(
+    tmp_path: Path, wait: str, recorder_process: bool
+) -> None:
     """Neutral, then thrust (the vehicle moves, turns and tilts), a resend, a gap, a datagram
     refused, 32 channels, SITL's 1200 Hz, and a restart; the same whether the link blocks or
-    spins while it waits (``[autopilot] wait``)."""
+    spins while it waits (``[autopilot] wait``), and whether the log is written in this
+    process or by the recorder's (which formats the records the link defers)."""
     wire: list[str] = []
     bridge = ardusub_bridge()
     bridge = replace(bridge, autopilot=replace(bridge.autopilot, wait=wait))
-    with link_bridge(tmp_path, bridge=bridge) as b, SitlClient(b.port) as sitl:
+    with (
+        link_bridge(tmp_path, bridge=bridge, recorder_process=recorder_process) as b,
+        SitlClient(b.port) as sitl,
+    ):
         assert (b.link.spin_s > 0) == (wait == "spin")  # type: ignore[attr-defined]
 
         def frame(pwm: list[int], **kw: int) -> None:
