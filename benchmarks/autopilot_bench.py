@@ -238,6 +238,7 @@ def _ardupilot_phases(p: Phases, link: Any, rec: Any, sched: Any) -> None:
     p.wrap(sched, "tick", "tick (plant, sensors, devices)")
     p.wrap(link, "frame_done", "frame_done (the answer)")
     p.wrap(link, "truth_now", "  truth_now")
+    p.wrap(link.imu, "measure", "  IMU sample")  # (the link's own IMU; older trees: sample)
     p.wrap(link.imu, "sample", "  IMU sample")
     p.wrap(link.udp, "send", "  send (sendto)")
     link_channels = {link._servo_ch, link._state_ch}
@@ -254,6 +255,7 @@ def _px4_phases(p: Phases, link: Any, rec: Any, sched: Any) -> None:
     p.wrap(link, "frame_done", "frame_done (the answer)")
     p.wrap(link, "truth_now", "  truth_now")
     p.wrap(link, "_sensor", "  HIL_SENSOR built (+ IMU)")
+    p.wrap(link.imu, "measure", "    IMU sample")
     p.wrap(link.imu, "sample", "    IMU sample")
     p.wrap(link, "_state", "  HIL_STATE_QUATERNION built")
     p.wrap(link, "_gps", "  HIL_GPS built")

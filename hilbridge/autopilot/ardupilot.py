@@ -153,8 +153,7 @@ class ArduPilotJsonLink(Device):
         truth = self.truth_now()
         t_end = truth.t_ns
         if self.imu is not None:
-            reading = self.imu.sample(truth, t_end)
-            gyro, accel = reading.gyro_rad_s, reading.accel_m_s2
+            gyro, accel, *_ = self.imu.measure(truth)
         else:
             gyro, accel = _exact_imu(truth, self._g)
         position, velocity, quaternion = pose_ned(truth)

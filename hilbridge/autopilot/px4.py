@@ -531,8 +531,7 @@ class Px4HilLink(Device):
 
     def _sensor(self, truth: Truth, px4_ns: int) -> Any:
         if self.imu is not None:
-            r = self.imu.sample(truth, truth.t_ns)
-            gyro, accel = r.gyro_rad_s, r.accel_m_s2
+            gyro, accel, *_ = self.imu.measure(truth)
         else:
             nu = truth.nu
             gyro, accel = (nu[3], nu[4], nu[5]), specific_force(truth, (0.0, 0.0, 0.0), self._g)

@@ -144,28 +144,34 @@ class Imu(Sensor[ImuReading]):
         return f if self._aligned else apply_transpose(self._mount, f)
 
     def sample(self, truth: Truth, t_ns: int) -> ImuReading:
+        return ImuReading(t_ns, *self.measure(truth))
+
+    def measure(self, truth: Truth) -> tuple[Vec3, Vec3, Vec3, Vec3, bool]:
+        """:meth:`sample`'s reading as a tuple (gyro, accel, gyro bias, accel bias,
+        saturated), without the reading object: what an autopilot link takes every frame."""
         # written out axis by axis (no loops, lists or calls per axis): an autopilot link
-        # samples it every frame, besides the suite's own IMU; the draws keep their order
-        normal = self._normal
+        # samples it every frame, besides the suite's own IMU; the draws keep their order:
+        # the six bias steps, then the gyro's noise, then the accelerometer's
+        w = self._normal.take(12)
         wg, wa = self._gyro_walk, self._accel_walk
         bg0, bg1, bg2 = self.gyro_bias
         ba0, ba1, ba2 = self.accel_bias
-        bg = (bg0 + wg * normal(), bg1 + wg * normal(), bg2 + wg * normal())
-        ba = (ba0 + wa * normal(), ba1 + wa * normal(), ba2 + wa * normal())
+        bg = (bg0 + wg * w[0], bg1 + wg * w[1], bg2 + wg * w[2])
+        ba = (ba0 + wa * w[3], ba1 + wa * w[4], ba2 + wa * w[5])
         self.gyro_bias, self.accel_bias = bg, ba
         gx, gy, gz = self.true_rates(truth)
         sigma, lim = self._gyro_noise, self._gyro_range
         gx, gy, gz = (
-            gx + bg[0] + sigma * normal(),
-            gy + bg[1] + sigma * normal(),
-            gz + bg[2] + sigma * normal(),
+            gx + bg[0] + sigma * w[6],
+            gy + bg[1] + sigma * w[7],
+            gz + bg[2] + sigma * w[8],
         )
         ax, ay, az = self.true_specific_force(truth)
         sigma, alim = self._accel_noise, self._accel_range
         ax, ay, az = (
-            ax + ba[0] + sigma * normal(),
-            ay + ba[1] + sigma * normal(),
-            az + ba[2] + sigma * normal(),
+            ax + ba[0] + sigma * w[9],
+            ay + ba[1] + sigma * w[10],
+            az + ba[2] + sigma * w[11],
         )
         saturated = False
         if not (
@@ -185,7 +191,7 @@ class Imu(Sensor[ImuReading]):
         step = self._accel_step
         if step > 0:
             ax, ay, az = round(ax / step) * step, round(ay / step) * step, round(az / step) * step
-        return ImuReading(t_ns, (gx, gy, gz), (ax, ay, az), bg, ba, saturated)
+        return (gx, gy, gz), (ax, ay, az), bg, ba, saturated
 
 
 def _clip(y: float, lim: float) -> float:

@@ -27,3 +27,13 @@ class Normals:
             buffer = self._buffer = self._rng.standard_normal(BLOCK).tolist()
             buffer.reverse()  # pop() from the end yields the stream in its own order
         return buffer.pop()
+
+    def take(self, n: int) -> list[float]:
+        """The next ``n`` numbers, in the stream's order: what ``n`` calls give, in one."""
+        buffer = self._buffer
+        if len(buffer) < n or n <= 0:  # the block runs out in between (or nothing to take)
+            return [self() for _ in range(n)]
+        out = buffer[-n:]
+        del buffer[-n:]
+        out.reverse()
+        return out

@@ -199,3 +199,31 @@ def test_sim_logs_the_imu_of_a_vehicle_that_has_one(tmp_path: Path) -> None:
     np.testing.assert_allclose(still.mean(axis=0), [0.0, 0.0, -G], atol=0.002)
     # diving from t = 1 s: the vehicle accelerates down, z reads less than g in magnitude
     assert np.mean([m["accel_m_s2"][2] for m in imu[1001:1100]]) > -G + 0.1
+
+
+def test_draws_taken_twelve_at_once_are_the_streams_own_order() -> None:
+    """``Normals.take(n)`` gives what n calls give, across the blocks' ends too (BLOCK is not
+    a multiple of 12), so the IMU's twelve draws a sample are the stream's, in its order."""
+    from hilbridge.sensors.noise import BLOCK, Normals
+
+    one, many = Normals(stream(5, "imu")), Normals(stream(5, "imu"))
+    calls = [one() for _ in range(3 * BLOCK)]
+    taken: list[float] = []
+    while len(taken) + 12 <= len(calls):
+        taken += many.take(12)
+    assert BLOCK % 12 and taken == calls[: len(taken)]
+    assert many.take(0) == []
+
+
+def test_measure_is_the_sample_without_its_object() -> None:
+    a, b = (Imu(SHIPPED, SITE, stream(9, "imu")) for _ in range(2))
+    for k in range(50):
+        t = truth(nu=(0.1 * k, 0.0, 0.2, 0.01, -0.02, 0.03), nu_dot=(0.5, 0.0, 0.0, 0.0, 0.1, 0.0))
+        r = a.sample(t, k)
+        assert b.measure(t) == (
+            r.gyro_rad_s,
+            r.accel_m_s2,
+            r.gyro_bias_rad_s,
+            r.accel_bias_m_s2,
+            r.saturated,
+        )
