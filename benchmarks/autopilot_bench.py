@@ -86,6 +86,9 @@ class Timed:
     port: int
     tick_ns: list[int] = field(default_factory=list)
     frame_ns: list[int] = field(default_factory=list)
+    #: the loop thread's CPU time (ns) at the end of each frame: the differences are what a
+    #: whole cycle (wait, read, take, tick, answer) costs the loop's process
+    cycle_cpu_ns: list[int] = field(default_factory=list)
     phases: Phases | None = None
 
     @property
@@ -136,7 +139,12 @@ def timed_bridge(name: str, vehicle: str, *, phases: str = "", **autopilot: Any)
             assert isinstance(sched, LockstepScheduler)
             timed = Timed(parts, port)
             tick, record, perf = sched.tick, sched.stats.record, time.perf_counter_ns
-            tick_ns, frame_ns = timed.tick_ns, timed.frame_ns
+            tick_ns, frame_ns, cycle_cpu, cpu = (
+                timed.tick_ns,
+                timed.frame_ns,
+                timed.cycle_cpu_ns,
+                time.thread_time_ns,
+            )
 
             def timed_tick(t_ns: int, dt_ns: int) -> None:
                 t0 = perf()
@@ -145,6 +153,7 @@ def timed_bridge(name: str, vehicle: str, *, phases: str = "", **autopilot: Any)
 
             def recorded(lateness_ns: int, work_ns: int, overrun: bool) -> None:
                 frame_ns.append(work_ns)
+                cycle_cpu.append(cpu())
                 record(lateness_ns, work_ns, overrun)
                 if timed.phases is not None:
                     timed.phases.frame()
@@ -231,6 +240,7 @@ def _ardupilot_phases(p: Phases, link: Any, rec: Any, sched: Any) -> None:
     """Wait for the packet (next_frame: the select, the read, the servo packet taken), the
     tick, the answer (frame_done: the truth, the IMU, the line encoded, sent, logged)."""
     p.wrap(link, "next_frame", "next_frame (wait + read + take)")
+    p.wrap(link, "_wait", "  wait (select)")
     p.wrap(link.udp, "read", "  read (recvfrom x2)")
     p.wrap(link.udp, "receive", "  read (recvfrom)")
     p.wrap(link, "_take", "  take (decode, ESC map, log servo)")
@@ -332,15 +342,26 @@ def echo_floor(n: int, spin: bool) -> list[int]:
 
 
 def summary(
-    timed: Timed, skip: int, count: int, wall_s: float, frame_s: float, echo: int
+    timed: Timed,
+    skip: int,
+    count: int,
+    wall_s: float,
+    frame_s: float,
+    echo: int,
+    stand_in_cpu_s: float | None = None,
 ) -> dict[str, Any]:
-    """The run's figures (µs, frames/s), the echo floors measured right after it."""
+    """The run's figures (µs, frames/s), the echo floors measured right after it.
+    ``stand_in_cpu_s``: the stand-in's own CPU time over the ``count`` frames, if it said."""
     tick_ns, frame_ns = timed.tick_ns[skip : skip + count], timed.frame_ns[skip : skip + count]
     link_ns = [f - t for f, t in zip(frame_ns, tick_ns, strict=True)]
     med = statistics.median(tick_ns)
+    cycle = timed.cycle_cpu_ns[skip : skip + count + 1]
     out: dict[str, Any] = {
         "rate": count / wall_s,
         "speedup": count * frame_s / wall_s,
+        "wall_per_frame_us": wall_s / count * 1e6,
+        # a mean, as the rate is: the wall time per frame is the sum of both sides' means
+        "loop_cpu_per_frame_us": (cycle[-1] - cycle[0]) / (len(cycle) - 1) / 1e3,
         "tick_p50_us": med / 1e3,
         "tick_p99_us": pct(tick_ns, 0.99),
         "answer_p50_us": statistics.median(link_ns) / 1e3,
@@ -348,6 +369,13 @@ def summary(
         "frame_p50_us": pct(frame_ns, 0.5),
         "frame_p99_us": pct(frame_ns, 0.99),
     }
+    if stand_in_cpu_s is not None:
+        out["stand_in_cpu_per_frame_us"] = stand_in_cpu_s / count * 1e6
+        out["idle_per_frame_us"] = (
+            out["wall_per_frame_us"]
+            - out["loop_cpu_per_frame_us"]
+            - out["stand_in_cpu_per_frame_us"]
+        )
     if echo > 0:
         for mode in ("block", "spin"):
             out[f"echo_{mode}_p50_us"] = pct(echo_floor(echo, mode == "spin"), 0.5)
@@ -383,6 +411,18 @@ def report(f: dict[str, Any], what: str) -> None:
         f"frame work          p50 {f['frame_p50_us']:7.1f} us   p99 {f['frame_p99_us']:7.1f} us"
         f"   (target p99 <= tick p99 + 100 = {f['tick_p99_us'] + 100:.1f} us)"
     )
+    print(
+        f"wall time / frame   {f['wall_per_frame_us']:7.1f} us = the loop's CPU "
+        f"{f['loop_cpu_per_frame_us']:.1f} us (whole cycle, mean)",
+        end="",
+    )
+    if "stand_in_cpu_per_frame_us" in f:
+        print(
+            f" + the stand-in's CPU {f['stand_in_cpu_per_frame_us']:.1f} us + neither on a CPU "
+            f"{f['idle_per_frame_us']:.1f} us (wake-ups, waiting for a CPU)"
+        )
+    else:
+        print()
     if "phases" in f:
         print(f"phases, {f['phase_clock']} time:", end=" ")
         print("phases of a frame (us per frame; an indented phase is inside the one above it)")

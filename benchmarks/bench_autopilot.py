@@ -56,10 +56,10 @@ STAND_IN = textwrap.dedent(
     port, frames, pwm = int(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3])
     c = SitlClient(port, timeout_s=30.0)
     c.frames(200, [pwm] * 16)  # warm-up: the first frame's note, the caches
-    t0 = time.perf_counter_ns()
+    t0, c0 = time.perf_counter_ns(), time.thread_time_ns()
     for _ in range(frames):
         c.frame([pwm] * 16)
-    print(time.perf_counter_ns() - t0)
+    print(time.perf_counter_ns() - t0, time.thread_time_ns() - c0)  # wall, its own CPU
     """
 )
 WARM = 200
@@ -81,7 +81,8 @@ def stand_in_run(args: argparse.Namespace) -> None:
             )
         timed.parts.emulator.run((WARM + args.frames) / 1000.0)
         out, _ = client.communicate(timeout=60)
-    figures = ab.summary(timed, WARM, args.frames, int(out) / 1e9, 0.001, args.echo)
+    wall_ns, cpu_ns = (int(v) for v in out.split())
+    figures = ab.summary(timed, WARM, args.frames, wall_ns / 1e9, 0.001, args.echo, cpu_ns / 1e9)
     if args.json:
         print(json.dumps(figures))
     else:

@@ -23,7 +23,6 @@ bytes and the reason, and ``/events``, rate-limited), never answered and never a
 
 from __future__ import annotations
 
-import functools
 import select
 import time
 from collections.abc import Callable
@@ -98,6 +97,7 @@ class ArduPilotJsonLink(Device):
         self._state_ch = rec.channel(AUTOPILOT_STATE_TOPIC, AUTOPILOT_STATE_SCHEMA_NAME)
         # /autopilot/servo's JSON is formatted by the recorder's process, off the frame
         self._write_format = writer(rec, "write_format")
+        self._servo_formats: dict[tuple[int, int], str] = {}
         self.clock = FrameClock()
         self.frame_count: int | None = None
         self.thrust: tuple[float, ...] = (0.0,) * len(esc.names)
@@ -118,7 +118,7 @@ class ArduPilotJsonLink(Device):
         are answered while waiting. With ``spin_s`` > 0 the socket is polled without blocking
         for that long before the wait blocks (no wake-up to pay, at the cost of a busy core)."""
         end = time.monotonic() + timeout_s
-        udp, fd, spin_s = self.udp, self.udp.fileno(), self.spin_s
+        udp, spin_s = self.udp, self.spin_s
         while True:
             got = None
             if spin_s > 0.0:
@@ -130,7 +130,7 @@ class ArduPilotJsonLink(Device):
                         self._stall.waited(self.note, t_ns, timeout_s)
                     return None
                 # the answer just went out, so nothing is there yet: wait first, then read
-                if select.select([fd], [], [], remaining)[0]:
+                if self._wait(remaining):
                     got = udp.receive()
             if got is not None:
                 step = self._take(got[0], got[1], t_ns)
@@ -138,6 +138,10 @@ class ArduPilotJsonLink(Device):
                     if self._stall.idle_s:  # it waited (a whole WAIT_S) since the last frame
                         self._stall.resumed(self.note, t_ns)
                     return step
+
+    def _wait(self, timeout_s: float) -> bool:
+        """Block until a datagram is there (True) or ``timeout_s`` passed: one select."""
+        return bool(select.select([self.udp.fileno()], [], [], timeout_s)[0])
 
     @staticmethod
     def _spin(udp: UdpPort, until: float) -> tuple[bytes, Address] | None:
@@ -185,12 +189,23 @@ class ArduPilotJsonLink(Device):
             return None
         kind = frame_kind(self.frame_count, packet.frame_count)
         self.count(_COUNTER[kind])
+        # (_NEXT: the member looked up once; an Enum class's attribute costs 0.2 µs a time)
+        if kind is not _NEXT and self._other_kind(kind, packet, addr, t_ns):
+            return None
+        self.frame_count, self.peer = packet.frame_count, addr
+        self.thrust = self.esc.thrusts(packet.pwm_us)
+        step = self.clock.advance(packet.frame_rate_hz)
+        self._log_taken(packet, kind, self.thrust, step, t_ns)
+        return step
+
+    def _other_kind(self, kind: FrameKind, packet: ServoPacket, addr: Address, t_ns: int) -> bool:
+        """A frame that is not the next: True if it is answered without a step (a resend)."""
         if kind is FrameKind.DUPLICATE:
             self._log_taken(packet, kind, (), 0, t_ns)
             if self._reply is not None:
                 self.peer = addr
                 self._send(self._reply, t_ns, resent=True)
-            return None
+            return True
         if kind is FrameKind.RESTART:
             self.ctx.reset_vehicle()
             self._base_ns, self.clock = t_ns, FrameClock(t_ns)
@@ -210,11 +225,7 @@ class ArduPilotJsonLink(Device):
                 f"{packet.frame_rate_hz} Hz",
                 LogLevel.INFO,
             )
-        self.frame_count, self.peer = packet.frame_count, addr
-        self.thrust = self.esc.thrusts(packet.pwm_us)
-        step = self.clock.advance(packet.frame_rate_hz)
-        self._log_taken(packet, kind, self.thrust, step, t_ns)
-        return step
+        return False
 
     def _send(self, line: bytes, t_ns: int, *, resent: bool) -> None:
         if self.peer is None or self.frame_count is None:
@@ -250,10 +261,13 @@ class ArduPilotJsonLink(Device):
         """The ``/autopilot/servo`` message of a packet taken (its fields: the schema's), its
         JSON left to the recorder (:func:`_servo_format`)."""
         pwm = packet.pwm_us
+        fmt = self._servo_formats.get((len(pwm), len(thrust)))
+        if fmt is None:
+            fmt = self._servo_formats[len(pwm), len(thrust)] = _servo_format(len(pwm), len(thrust))
         self._write_format(
             self._servo_ch,
             t_ns,
-            _servo_format(len(pwm), len(thrust)),
+            fmt,
             (
                 packet.frame_count,
                 packet.frame_rate_hz,
@@ -282,9 +296,9 @@ class ArduPilotJsonLink(Device):
 
 #: each kind of frame's counter
 _COUNTER = {kind: f"frames_{kind}" for kind in FrameKind}
+_NEXT = FrameKind.NEXT
 
 
-@functools.cache
 def _servo_format(channels: int, thrusters: int) -> str:
     """The JSON of a servo packet's log message, as one %-format: the same fields a dict would
     give, without building one and rounding each thrust in Python per frame (``%.6f`` reads
