@@ -90,6 +90,8 @@ class Timed:
     #: whole cycle (wait, read, take, tick, answer) costs the loop's process
     cycle_cpu_ns: list[int] = field(default_factory=list)
     phases: Phases | None = None
+    #: the recorder link (its process: the log's encoding, on another CPU)
+    recorder: Any = None
 
     @property
     def link(self) -> Any:
@@ -137,7 +139,7 @@ def timed_bridge(name: str, vehicle: str, *, phases: str = "", **autopilot: Any)
             parts = build(load_vehicle(vehicle), bridge, rec, FastClock(), seed=1, run_dir=run_dir)
             sched = parts.emulator.scheduler
             assert isinstance(sched, LockstepScheduler)
-            timed = Timed(parts, port)
+            timed = Timed(parts, port, recorder=rec)
             tick, record, perf = sched.tick, sched.stats.record, time.perf_counter_ns
             tick_ns, frame_ns, cycle_cpu, cpu = (
                 timed.tick_ns,
@@ -167,6 +169,16 @@ def timed_bridge(name: str, vehicle: str, *, phases: str = "", **autopilot: Any)
                 yield timed
             finally:
                 parts.emulator.close()
+
+
+def process_cpu_s(pid: int) -> float | None:
+    """The CPU time (user + system, s) process ``pid`` has used so far (Linux: /proc), or
+    None where there is no /proc."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return None
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def stand_in(argv: list[str]) -> subprocess.Popen[str]:
@@ -349,9 +361,13 @@ def summary(
     frame_s: float,
     echo: int,
     stand_in_cpu_s: float | None = None,
+    recorder_cpu_s: float | None = None,
+    all_frames: int | None = None,
 ) -> dict[str, Any]:
     """The run's figures (µs, frames/s), the echo floors measured right after it.
-    ``stand_in_cpu_s``: the stand-in's own CPU time over the ``count`` frames, if it said."""
+    ``stand_in_cpu_s``: the stand-in's own CPU time over the ``count`` frames, if it said;
+    ``recorder_cpu_s``: the recorder process's CPU time over the whole run of ``all_frames``
+    frames (warm-up included; its start-up too, a few frames' worth)."""
     tick_ns, frame_ns = timed.tick_ns[skip : skip + count], timed.frame_ns[skip : skip + count]
     link_ns = [f - t for f, t in zip(frame_ns, tick_ns, strict=True)]
     med = statistics.median(tick_ns)
@@ -376,6 +392,8 @@ def summary(
             - out["loop_cpu_per_frame_us"]
             - out["stand_in_cpu_per_frame_us"]
         )
+    if recorder_cpu_s is not None and all_frames:
+        out["recorder_cpu_per_frame_us"] = recorder_cpu_s / all_frames * 1e6
     if echo > 0:
         for mode in ("block", "spin"):
             out[f"echo_{mode}_p50_us"] = pct(echo_floor(echo, mode == "spin"), 0.5)
@@ -423,6 +441,11 @@ def report(f: dict[str, Any], what: str) -> None:
         )
     else:
         print()
+    if "recorder_cpu_per_frame_us" in f:
+        print(
+            f"the recorder's CPU  {f['recorder_cpu_per_frame_us']:7.1f} us / frame (its own "
+            "process; on two CPUs it shares the stand-in's, and the stand-in waits for it)"
+        )
     if "phases" in f:
         print(f"phases, {f['phase_clock']} time:", end=" ")
         print("phases of a frame (us per frame; an indented phase is inside the one above it)")

@@ -20,6 +20,10 @@ documented layout and waits for each answer, as SITL does. Measured in the same 
 * the answer's work per frame (lockstep's frame work, from the packet taken to the state line
   sent, minus the tick), the frame work's p50/p99, and with ``--phases`` each phase of a frame
   (the wait, the read, the packet taken, the tick, the truth, the IMU, the send, the log);
+* where a frame's wall time goes: the loop's CPU time per whole cycle (the wait, the read,
+  the packet taken, the tick, the answer), the stand-in's own CPU time per frame, and the
+  rest, when neither is on a CPU (wake-ups, waiting for one); and the recorder process's CPU
+  per frame (on another CPU, shared with the stand-in's on a two-CPU machine);
 * ``--wait spin``: the link busy-polls its socket (``[autopilot] wait = "spin"``).
 
 Targets (issue 15): the rate ≥ 0.9 × 1/median tick work (the link adds ≤ 10 %); the frame's
@@ -81,8 +85,19 @@ def stand_in_run(args: argparse.Namespace) -> None:
             )
         timed.parts.emulator.run((WARM + args.frames) / 1000.0)
         out, _ = client.communicate(timeout=60)
+        recorder_s = ab.process_cpu_s(timed.recorder._proc.pid)
     wall_ns, cpu_ns = (int(v) for v in out.split())
-    figures = ab.summary(timed, WARM, args.frames, wall_ns / 1e9, 0.001, args.echo, cpu_ns / 1e9)
+    figures = ab.summary(
+        timed,
+        WARM,
+        args.frames,
+        wall_ns / 1e9,
+        0.001,
+        args.echo,
+        cpu_ns / 1e9,
+        recorder_s,
+        WARM + args.frames,
+    )
     if args.json:
         print(json.dumps(figures))
     else:
