@@ -157,7 +157,8 @@ class ArduPilotJsonLink(Device):
         truth = self.truth_now()
         t_end = truth.t_ns
         if self.imu is not None:
-            gyro, accel, *_ = self.imu.measure(truth)
+            m = self.imu.measure(truth)
+            gyro, accel = m[0], m[1]
         else:
             gyro, accel = _exact_imu(truth, self._g)
         position, velocity, quaternion = pose_ned(truth)

@@ -531,7 +531,8 @@ class Px4HilLink(Device):
 
     def _sensor(self, truth: Truth, px4_ns: int) -> Any:
         if self.imu is not None:
-            gyro, accel, *_ = self.imu.measure(truth)
+            m = self.imu.measure(truth)
+            gyro, accel = m[0], m[1]
         else:
             nu = truth.nu
             gyro, accel = (nu[3], nu[4], nu[5]), specific_force(truth, (0.0, 0.0, 0.0), self._g)

@@ -218,6 +218,19 @@ def test_each_message_at_its_rate(make_device: Callable[..., MavlinkEndpoint], g
     assert got == {name: round(10 * hz) for name, hz in rates.items() if hz}
 
 
+def test_every_message_has_the_next_sequence_number_no_loss_counted(
+    make_device: Callable[..., MavlinkEndpoint], gcs: Any
+) -> None:
+    """MAVLink's ``seq`` + 1 mod 256 per message sent (mavlink.io, packet serialization; the
+    link sends with pymavlink's ``MAVLink.send``, which counts): over more than 256 messages
+    the ground station's own loss counter stays at 0."""
+    got = run(make_device(), 0, 10 * S, gcs)
+    assert len(got) > 256
+    seqs = [m.get_seq() for m in got]
+    assert seqs == [(seqs[0] + k) % 256 for k in range(len(got))]
+    assert (gcs.mav_loss, gcs.packet_loss()) == (0, 0)
+
+
 def test_values_follow_the_readings(
     make_device: Callable[..., MavlinkEndpoint], gcs: Any, vehicle: Vehicle
 ) -> None:
