@@ -252,7 +252,7 @@ def _ardupilot_phases(p: Phases, link: Any, rec: Any, sched: Any) -> None:
     """Wait for the packet (next_frame: the select, the read, the servo packet taken), the
     tick, the answer (frame_done: the truth, the IMU, the line encoded, sent, logged)."""
     p.wrap(link, "next_frame", "next_frame (wait + read + take)")
-    p.wrap(link, "_wait", "  wait (select)")
+    p.wrap(link, "_wait", "  wait (blocking recvfrom; before: select)")
     p.wrap(link.udp, "read", "  read (recvfrom x2)")
     p.wrap(link.udp, "receive", "  read (recvfrom)")
     p.wrap(link, "_take", "  take (decode, ESC map, log servo)")

@@ -39,9 +39,9 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 #: the calls the loop makes per frame, and whose they are
 OWNER = {
-    "pselect6": "link: the wait for the next servo packet (select)",
-    "select": "link: the wait for the next servo packet (select)",
-    "recvfrom": "link: the servo packet read",
+    "pselect6": "link (before): the wait for the next servo packet (select)",
+    "select": "link (before): the wait for the next servo packet (select)",
+    "recvfrom": "link: the wait for the servo packet and its read (one blocking recvfrom)",
     "sendto": "link: the state line sent",
     "poll": "tick: the devices' descriptors polled",
     "write": "tick: the recorder's pipe (records batched, a write per pump)",

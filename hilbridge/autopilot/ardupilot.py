@@ -23,7 +23,6 @@ bytes and the reason, and ``/events``, rate-limited), never answered and never a
 
 from __future__ import annotations
 
-import select
 import time
 from collections.abc import Callable
 from typing import Any
@@ -129,9 +128,8 @@ class ArduPilotJsonLink(Device):
                     if self.frame_count is not None:
                         self._stall.waited(self.note, t_ns, timeout_s)
                     return None
-                # the answer just went out, so nothing is there yet: wait first, then read
-                if self._wait(remaining):
-                    got = udp.receive()
+                # the answer just went out, so nothing is there yet: wait in the read itself
+                got = self._wait(remaining)
             if got is not None:
                 step = self._take(got[0], got[1], t_ns)
                 if step is not None:
@@ -139,9 +137,10 @@ class ArduPilotJsonLink(Device):
                         self._stall.resumed(self.note, t_ns)
                     return step
 
-    def _wait(self, timeout_s: float) -> bool:
-        """Block until a datagram is there (True) or ``timeout_s`` passed: one select."""
-        return bool(select.select([self.udp.fileno()], [], [], timeout_s)[0])
+    def _wait(self, timeout_s: float) -> tuple[bytes, Address] | None:
+        """The next datagram, blocking for it up to about ``timeout_s``: one system call
+        (:meth:`UdpPort.wait_receive`), not a select and then a read."""
+        return self.udp.wait_receive(timeout_s)
 
     @staticmethod
     def _spin(udp: UdpPort, until: float) -> tuple[bytes, Address] | None:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import errno
 import socket
+import struct
 from typing import Literal
 
 from hilbridge.errors import TransportError
@@ -25,6 +26,8 @@ MAX_DATAGRAM = 65507
 MAX_DATAGRAMS_PER_READ = 8
 
 Address = tuple[str, int]
+#: struct timeval (Linux, 64-bit: two longs), SO_RCVTIMEO's value
+_TIMEVAL = struct.Struct("@ll")
 
 
 class UdpPort:
@@ -51,6 +54,8 @@ class UdpPort:
             self._sock.close()
             raise TransportError(f"udp:{host}:{port}: cannot bind: {exc.strerror}") from None
         self._sock.setblocking(False)
+        #: the receive timeout :meth:`wait_receive` set (None: the socket never blocks)
+        self._rcvtimeo_s: float | None = None
         self.port: int = self._sock.getsockname()[1]
         self.poller = poller
         if poller is not None:
@@ -97,7 +102,7 @@ class UdpPort:
         poll first (for a caller that has just polled, or that polls in a spin)."""
         while not self.closed:
             try:
-                data, addr = self._sock.recvfrom(MAX_DATAGRAM)
+                data, addr = self._sock.recvfrom(MAX_DATAGRAM, socket.MSG_DONTWAIT)
             except (BlockingIOError, InterruptedError):
                 return None
             except OSError as exc:  # e.g. an ICMP error queued on the socket
@@ -106,12 +111,42 @@ class UdpPort:
                 # anything else: counted, and the tick goes on (the socket may recover)
                 self.read_errors += 1
                 return None
-            if self.learn_from == "last" and not self.fixed_peer:
-                self.peers = [addr]
-            self.datagrams_in += 1
-            self.bytes_in += len(data)
-            return data, addr
+            return self._received(data, addr)
         return None
+
+    def wait_receive(self, timeout_s: float) -> tuple[bytes, Address] | None:
+        """One datagram, waited for in the read itself for up to about ``timeout_s`` (None if
+        none came): one system call where a poll and then a read are two. The socket's own
+        receive timeout (SO_RCVTIMEO, socket(7)) does the waiting, so the socket is put in
+        blocking mode at the first call; every other read and send of the port stays
+        non-blocking (MSG_DONTWAIT). The timeout is set again only when ``timeout_s`` differs
+        from the last one set by more than a millisecond (a system call of its own)."""
+        if self.closed:
+            return None
+        if self._rcvtimeo_s is None or abs(timeout_s - self._rcvtimeo_s) > 1e-3:
+            sec, usec = divmod(max(1, round(timeout_s * 1e6)), 1_000_000)
+            self._sock.setblocking(True)
+            self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, _TIMEVAL.pack(sec, usec))
+            self._rcvtimeo_s = timeout_s
+        while not self.closed:
+            try:
+                data, addr = self._sock.recvfrom(MAX_DATAGRAM)
+            except (BlockingIOError, InterruptedError):  # the timeout passed
+                return None
+            except OSError as exc:
+                if exc.errno in (errno.ECONNREFUSED, errno.EHOSTUNREACH):
+                    continue
+                self.read_errors += 1
+                return None
+            return self._received(data, addr)
+        return None
+
+    def _received(self, data: bytes, addr: Address) -> tuple[bytes, Address]:
+        if self.learn_from == "last" and not self.fixed_peer:
+            self.peers = [addr]
+        self.datagrams_in += 1
+        self.bytes_in += len(data)
+        return data, addr
 
     def learn(self, addr: Address) -> None:
         """Send to ``addr`` too from now on (``learn="explicit"``)."""
@@ -128,7 +163,7 @@ class UdpPort:
         ok = True
         for addr in targets:
             try:
-                self._sock.sendto(data, addr)
+                self._sock.sendto(data, socket.MSG_DONTWAIT, addr)
             except OSError:  # a full socket buffer, an unreachable peer: the datagram is lost
                 self.send_errors += 1
                 ok = False
