@@ -154,9 +154,9 @@ class Autopilot:
     #: model's depth), which PX4's air-data conversion (standard atmosphere only: PX4 issue
     #: #20073) turns back into −depth, as from Gazebo's barometer for the same airframe
     pressure_medium: Literal["water", "air"] = "water"
-    #: ardupilot-json: how the link waits for SITL's next packet. "block": in select (the
-    #: core is free meanwhile); "spin": polling the socket without blocking for up to
-    #: AUTOPILOT_SPIN_S first (no wake-up to pay per frame, but the loop takes a whole core)
+    #: ardupilot-json: how the link waits for SITL's next packet. "block": in the socket's
+    #: read (the core is free meanwhile); "spin": polling the socket without blocking for up
+    #: to AUTOPILOT_SPIN_S first (no wake-up to pay per frame, but the loop takes a whole core)
     wait: Literal["block", "spin"] = "block"
 
     @property
