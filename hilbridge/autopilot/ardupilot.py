@@ -23,9 +23,6 @@ bytes and the reason, and ``/events``, rate-limited), never answered and never a
 
 from __future__ import annotations
 
-import collections
-import functools
-import select
 import time
 from collections.abc import Callable
 from typing import Any
@@ -38,6 +35,7 @@ from hilbridge.log.autopilot_schemas import (
     AUTOPILOT_SERVO_SCHEMA_NAME,
     AUTOPILOT_STATE_SCHEMA_NAME,
 )
+from hilbridge.log.deferred import writer
 from hilbridge.log.schemas import LogLevel
 from hilbridge.log.topics import AUTOPILOT_SERVO_TOPIC, AUTOPILOT_STATE_TOPIC
 from hilbridge.model.esc import EscMap
@@ -96,6 +94,9 @@ class ArduPilotJsonLink(Device):
         rec = ctx.recorder
         self._servo_ch = rec.channel(AUTOPILOT_SERVO_TOPIC, AUTOPILOT_SERVO_SCHEMA_NAME)
         self._state_ch = rec.channel(AUTOPILOT_STATE_TOPIC, AUTOPILOT_STATE_SCHEMA_NAME)
+        # /autopilot/servo's JSON is formatted by the recorder's process, off the frame
+        self._write_format = writer(rec, "write_format")
+        self._servo_formats: dict[tuple[int, int], str] = {}
         self.clock = FrameClock()
         self.frame_count: int | None = None
         self.thrust: tuple[float, ...] = (0.0,) * len(esc.names)
@@ -104,7 +105,6 @@ class ArduPilotJsonLink(Device):
         #: model time SITL's timestamps count from (moved at a restart)
         self._base_ns = 0
         self._reply: bytes | None = None
-        self._pending: collections.deque[tuple[bytes, Address]] = collections.deque()
         self._rng_m: float | None = None
         self._stall = StallWatch(
             "no frame for {:.0f} s: the autopilot stopped or is paused (model time waits for it)"
@@ -117,29 +117,30 @@ class ArduPilotJsonLink(Device):
         are answered while waiting. With ``spin_s`` > 0 the socket is polled without blocking
         for that long before the wait blocks (no wake-up to pay, at the cost of a busy core)."""
         end = time.monotonic() + timeout_s
-        udp, pending = self.udp, self._pending
+        udp, spin_s = self.udp, self.spin_s
         while True:
-            while pending:
-                data, addr = pending.popleft()
-                step = self._take(data, addr, t_ns)
+            got = None
+            if spin_s > 0.0:
+                got = self._spin(udp, min(end, time.monotonic() + spin_s))
+            if got is None:
+                remaining = end - time.monotonic()
+                if remaining <= 0 or self.closed:
+                    if self.frame_count is not None:
+                        self._stall.waited(self.note, t_ns, timeout_s)
+                    return None
+                # the answer just went out, so nothing is there yet: wait in the read itself
+                got = self._wait(remaining)
+            if got is not None:
+                step = self._take(got[0], got[1], t_ns)
                 if step is not None:
-                    self._stall.resumed(self.note, t_ns)
+                    if self._stall.idle_s:  # it waited (a whole WAIT_S) since the last frame
+                        self._stall.resumed(self.note, t_ns)
                     return step
-            if self.spin_s > 0.0:
-                got = self._spin(udp, min(end, time.monotonic() + self.spin_s))
-                if got is not None:
-                    pending.append(got)
-                    continue
-            remaining = end - time.monotonic()
-            if remaining <= 0 or self.closed:
-                if self.frame_count is not None:
-                    self._stall.waited(self.note, t_ns, timeout_s)
-                return None
-            # the answer just went out, so nothing is there yet: wait first, then read
-            if select.select([udp.fileno()], [], [], remaining)[0]:
-                got = udp.receive()
-                if got is not None:
-                    pending.append(got)
+
+    def _wait(self, timeout_s: float) -> tuple[bytes, Address] | None:
+        """The next datagram, blocking for it up to about ``timeout_s``: one system call
+        (:meth:`UdpPort.wait_receive`), not a select and then a read."""
+        return self.udp.wait_receive(timeout_s)
 
     @staticmethod
     def _spin(udp: UdpPort, until: float) -> tuple[bytes, Address] | None:
@@ -155,8 +156,8 @@ class ArduPilotJsonLink(Device):
         truth = self.truth_now()
         t_end = truth.t_ns
         if self.imu is not None:
-            reading = self.imu.sample(truth, t_end)
-            gyro, accel = reading.gyro_rad_s, reading.accel_m_s2
+            m = self.imu.measure(truth)
+            gyro, accel = m[0], m[1]
         else:
             gyro, accel = _exact_imu(truth, self._g)
         position, velocity, quaternion = pose_ned(truth)
@@ -188,12 +189,23 @@ class ArduPilotJsonLink(Device):
             return None
         kind = frame_kind(self.frame_count, packet.frame_count)
         self.count(_COUNTER[kind])
+        # (_NEXT: the member looked up once; an Enum class's attribute costs 0.2 µs a time)
+        if kind is not _NEXT and self._other_kind(kind, packet, addr, t_ns):
+            return None
+        self.frame_count, self.peer = packet.frame_count, addr
+        self.thrust = self.esc.thrusts(packet.pwm_us)
+        step = self.clock.advance(packet.frame_rate_hz)
+        self._log_taken(packet, kind, self.thrust, step, t_ns)
+        return step
+
+    def _other_kind(self, kind: FrameKind, packet: ServoPacket, addr: Address, t_ns: int) -> bool:
+        """A frame that is not the next: True if it is answered without a step (a resend)."""
         if kind is FrameKind.DUPLICATE:
-            self._log_servo(t_ns, _servo_json(packet, kind, (), 0, t_ns))
+            self._log_taken(packet, kind, (), 0, t_ns)
             if self._reply is not None:
                 self.peer = addr
                 self._send(self._reply, t_ns, resent=True)
-            return None
+            return True
         if kind is FrameKind.RESTART:
             self.ctx.reset_vehicle()
             self._base_ns, self.clock = t_ns, FrameClock(t_ns)
@@ -213,11 +225,7 @@ class ArduPilotJsonLink(Device):
                 f"{packet.frame_rate_hz} Hz",
                 LogLevel.INFO,
             )
-        self.frame_count, self.peer = packet.frame_count, addr
-        self.thrust = self.esc.thrusts(packet.pwm_us)
-        step = self.clock.advance(packet.frame_rate_hz)
-        self._log_servo(t_ns, _servo_json(packet, kind, self.thrust, step, t_ns))
-        return step
+        return False
 
     def _send(self, line: bytes, t_ns: int, *, resent: bool) -> None:
         if self.peer is None or self.frame_count is None:
@@ -237,11 +245,40 @@ class ArduPilotJsonLink(Device):
             self.ctx.wall_ns(),
         )
 
-    def _log_servo(self, t_ns: int, message: dict[str, Any] | bytes) -> None:
-        """``message``: the fields (``t`` added here), or their JSON (with ``t``)."""
-        if isinstance(message, dict):
-            message["t"] = t_ns / NS_PER_S
+    def _log_servo(self, t_ns: int, message: dict[str, Any]) -> None:
+        """A ``/autopilot/servo`` message of these fields (``t`` added here)."""
+        message["t"] = t_ns / NS_PER_S
         self.ctx.recorder.write(self._servo_ch, t_ns, message, self.ctx.wall_ns())
+
+    def _log_taken(
+        self,
+        packet: ServoPacket,
+        kind: FrameKind,
+        thrust: tuple[float, ...],
+        step_ns: int,
+        t_ns: int,
+    ) -> None:
+        """The ``/autopilot/servo`` message of a packet taken (its fields: the schema's), its
+        JSON left to the recorder (:func:`_servo_format`)."""
+        pwm = packet.pwm_us
+        fmt = self._servo_formats.get((len(pwm), len(thrust)))
+        if fmt is None:
+            fmt = self._servo_formats[len(pwm), len(thrust)] = _servo_format(len(pwm), len(thrust))
+        self._write_format(
+            self._servo_ch,
+            t_ns,
+            fmt,
+            (
+                packet.frame_count,
+                packet.frame_rate_hz,
+                kind.value,
+                *pwm,
+                *thrust,
+                step_ns,
+                t_ns / NS_PER_S,
+            ),
+            self.ctx.wall_ns(),
+        )
 
     # --- the device's other hooks ------------------------------------------------------------
 
@@ -259,9 +296,9 @@ class ArduPilotJsonLink(Device):
 
 #: each kind of frame's counter
 _COUNTER = {kind: f"frames_{kind}" for kind in FrameKind}
+_NEXT = FrameKind.NEXT
 
 
-@functools.cache
 def _servo_format(channels: int, thrusters: int) -> str:
     """The JSON of a servo packet's log message, as one %-format: the same fields a dict would
     give, without building one and rounding each thrust in Python per frame (``%.6f`` reads
@@ -273,24 +310,6 @@ def _servo_format(channels: int, thrusters: int) -> str:
         + ",".join(["%.6f"] * thrusters)
         + '],"step_ns":%d,"t":%r}'
     )
-
-
-def _servo_json(
-    packet: ServoPacket, kind: FrameKind, thrust: tuple[float, ...], step_ns: int, t_ns: int
-) -> bytes:
-    """The ``/autopilot/servo`` message of a packet taken (its fields: the schema's)."""
-    return (
-        _servo_format(len(packet.pwm_us), len(thrust))
-        % (
-            packet.frame_count,
-            packet.frame_rate_hz,
-            kind.value,
-            *packet.pwm_us,
-            *thrust,
-            step_ns,
-            t_ns / NS_PER_S,
-        )
-    ).encode()
 
 
 def _exact_imu(truth: Truth, g: float) -> tuple[Vec3, Vec3]:
