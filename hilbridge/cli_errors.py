@@ -13,7 +13,7 @@ import argparse
 import contextlib
 import os
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import NoReturn, TextIO
 
@@ -85,9 +85,12 @@ seed = int_range(0)
 # -- outputs --------------------------------------------------------------------------------
 
 
-def add_force(p: argparse.ArgumentParser, what: str = "the output") -> None:
-    """The ``--force`` flag of a command that writes a log or an export."""
-    p.add_argument("--force", action="store_true", help=f"overwrite {what} if it exists")
+def add_force(
+    p: argparse.ArgumentParser, what: str = "the output", *, plural: bool = False
+) -> None:
+    """The ``--force`` flag of a command that writes a log, an export or a result file."""
+    exists = "those that exist" if plural else "if it exists"
+    p.add_argument("--force", action="store_true", help=f"overwrite {what} {exists}")
 
 
 def refuse_overwrite(
@@ -100,6 +103,27 @@ def refuse_overwrite(
     p = Path(path)
     if p.is_file() or p.is_symlink():
         raise UsageError(f"{p}: exists; give another {option}, or --force to overwrite it")
+
+
+def refuse_overwrite_in(
+    folder: str | os.PathLike[str] | None,
+    patterns: Iterable[str],
+    force: bool,
+    option: str,
+) -> None:
+    """A folder (given by ``option``) into which the command writes files named by
+    ``patterns`` (names, or globs where the names depend on the results): refused without
+    ``--force`` only if one of those files is there already (other files are not ours to
+    keep or to refuse for). Called before the work starts."""
+    if folder is None or force or not Path(folder).is_dir():
+        return
+    found = sorted({p.name for pattern in patterns for p in Path(folder).glob(pattern)})
+    if found:
+        more = f" and {len(found) - 1} more" if len(found) > 1 else ""
+        raise UsageError(
+            f"{folder}: holds {found[0]}{more} already; give another {option}, or --force to "
+            "overwrite"
+        )
 
 
 def remove_partial(path: str | os.PathLike[str]) -> None:

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 
 from hilbridge.analysis.filters import DEFAULT_SETTLE_S
 from hilbridge.analysis.series import SOURCES
-from hilbridge.cli_errors import non_negative
+from hilbridge.cli_errors import add_force, non_negative, refuse_overwrite, refuse_overwrite_in
 from hilbridge.cli_progress import progress_of
 from hilbridge.errors import AnalysisError
 
@@ -116,6 +116,7 @@ def add_identify(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> No
         help="--model full: write the prior vehicle profile with the identified values (each "
         "marked [identified] with its logs), for `hilbridge sim --vehicle FILE` and `run`",
     )
+    add_force(p, "the --json and --write-profile files", plural=True)
     p.set_defaults(func=run_identify)
 
 
@@ -163,7 +164,9 @@ def run_identify_full(args: argparse.Namespace) -> int:
 
 
 def run_identify(args: argparse.Namespace) -> int:
+    refuse_overwrite(args.json, args.force, "--json")  # before the fit, which takes minutes
     if args.model == "full":
+        refuse_overwrite(args.write_profile, args.force, "--write-profile")
         return run_identify_full(args)
     from hilbridge.analysis.identify import format_table, identify_logs
 
@@ -208,6 +211,7 @@ def add_compare(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> Non
     p.add_argument(
         "--json", default=None, metavar="FILE", help="also write the per-DOF comparison as JSON"
     )
+    add_force(p, "the --json file and the --plot figures", plural=True)
     p.set_defaults(func=run_compare)
 
 
@@ -227,8 +231,11 @@ def _compare_sources(args: argparse.Namespace) -> tuple[str, str]:
 def run_compare(args: argparse.Namespace) -> int:
     from hilbridge.analysis.compare import compare_logs, format_report
     from hilbridge.analysis.identify import resolve_vehicle
+    from hilbridge.analysis.plots import FIG12, FIG13, FIG15
     from hilbridge.identification.validate import compare_dofs, format_dofs
 
+    refuse_overwrite(args.json, args.force, "--json")  # before the logs are read
+    refuse_overwrite_in(args.plot, (FIG12, FIG13, FIG15), args.force, "--plot")
     bar = progress_of(args)
     settle = args.settle if args.settle > 0 else None
     source_a, source_b = _compare_sources(args)

@@ -11,7 +11,7 @@ import argparse
 import os
 from pathlib import Path
 
-from hilbridge.cli_errors import remove_partial
+from hilbridge.cli_errors import add_force, refuse_overwrite, remove_partial
 from hilbridge.cli_progress import progress_of
 from hilbridge.profiles.defaults import DEFAULT_VEHICLE
 
@@ -48,6 +48,7 @@ def add_plan(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )
     p.add_argument("trajectory", help="trajectory profile: shipped name (e.g. tank_square) or path")
     p.add_argument("--out", default="mission.toml", help="mission file (default mission.toml)")
+    add_force(p, "--out")
     p.add_argument(
         "--vehicle",
         default=None,
@@ -98,6 +99,7 @@ def run_plan(args: argparse.Namespace) -> int:
     )
     env_profile = load_environment_profile(args.environment or DEFAULT_ENVIRONMENT)
     vehicle = Vehicle(vehicle_profile, Environment.from_profile(env_profile))
+    refuse_overwrite(args.out, args.force)  # after the profiles' errors, before the work
     bar = progress_of(args)
     plan = plan_trajectory(profile, vehicle, args.rate, lambda f: bar.fraction(f, "planning"))
     bar.close()

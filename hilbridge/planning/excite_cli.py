@@ -12,7 +12,7 @@ import argparse
 import os
 from pathlib import Path
 
-from hilbridge.cli_errors import positive, remove_partial, seed
+from hilbridge.cli_errors import add_force, positive, refuse_overwrite, remove_partial, seed
 from hilbridge.profiles.defaults import DEFAULT_TANK, DEFAULT_VEHICLE
 
 
@@ -35,6 +35,7 @@ def add_excite(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         help=f"the water whose walls the mission must keep off (default {DEFAULT_TANK})",
     )
     p.add_argument("--out", default="excite.toml", help="mission file (default excite.toml)")
+    add_force(p, "--out")
     p.add_argument("--name", default=None, help="the mission's name (default: from --out)")
     p.add_argument(
         "--dofs",
@@ -74,6 +75,7 @@ def run_excite(args: argparse.Namespace) -> int:
         max_tilt_deg=args.max_tilt,
     )
     out = Path(args.out)
+    refuse_overwrite(out, args.force)  # after the profiles, before the design and its check flight
     name = args.name or out.stem
     exc = design_excitation(vehicle, spec, name)
     # as given (a shipped name, or the path typed): the file names no absolute path

@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from hilbridge.cli_errors import positive
+from hilbridge.cli_errors import UsageError, add_force, positive, refuse_overwrite_in
 
 
 def _dashboard(spec: str) -> str:
@@ -68,6 +68,7 @@ def add_sweep(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )
     p.add_argument("--keep-logs", action="store_true", help="write each run's MCAP to DIR/logs/")
     p.add_argument("--plot", default=None, metavar="DIR", help="write plots (PNG) into DIR")
+    add_force(p, "an earlier sweep's results in DIR (without --resume) and plots", plural=True)
     p.add_argument(
         "--connect-timeout",
         type=positive,
@@ -91,12 +92,20 @@ def add_sweep(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 def run_sweep_cli(args: argparse.Namespace) -> int:
     from hilbridge.sweep.engine import SweepOptions, run_sweep
-    from hilbridge.sweep.results import read_results
+    from hilbridge.sweep.plots import PLOT_PATTERNS
+    from hilbridge.sweep.results import RESULTS, read_results
     from hilbridge.sweep.spec import describe, load_spec
     from hilbridge.sweep.summary import format_summary, summarise, write_csv
 
     spec = load_spec(args.spec)  # every problem of the spec, before anything starts
     out = Path(args.out or f"sweep_{spec.name}")
+    # an earlier sweep's results are kept (--resume builds on them), and so are its plots
+    if not args.resume and not args.force and (out / RESULTS).is_file():
+        raise UsageError(
+            f"{out / RESULTS}: exists; give another --out, --resume to run only the runs it "
+            "lacks, or --force to overwrite it"
+        )
+    refuse_overwrite_in(args.plot, PLOT_PATTERNS, args.force, "--plot")
     print(describe(spec), flush=True)
     opts = SweepOptions(
         out_dir=str(out),

@@ -15,6 +15,10 @@ from hilbridge.analysis.plots import _pyplot
 from hilbridge.sweep.spec import SweepSpec
 from hilbridge.sweep.summary import Summary, _column, _ok, _varied
 
+#: the names of the files plot_results writes (they depend on the results: globs), for the
+#: overwrite check before the sweep runs
+PLOT_PATTERNS = ("hist_*.png", "scatter_*__*.png", "targets_*__*.png")
+
 
 def _log_axis(spec: SweepSpec, key: str, x: np.ndarray) -> bool:
     if any(r.key == key and r.distribution == "log_uniform" for r in spec.random):

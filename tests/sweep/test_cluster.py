@@ -250,7 +250,7 @@ def test_a_cluster_without_workers_or_with_other_code_is_refused(
     out = tmp_path / "out"
     out.mkdir()
     (out / "results.parquet").write_bytes(b"an earlier sweep's results")
-    args = (str(short), "--connect-timeout", "1", "--out", str(out))
+    args = (str(short), "--connect-timeout", "1", "--out", str(out), "--force")
     with dask_cluster(tmp_path / "cluster", n_workers=0) as cluster:
         code, _, stderr = sweep_here(capsys, *args, "--scheduler", cluster.address)
         assert code == 1

@@ -178,7 +178,7 @@ def test_an_unreachable_scheduler_is_an_error_and_leaves_the_results(tmp_path: P
         port = s.getsockname()[1]
     r = run_cli(
         "sweep", str(spec), "--scheduler", f"tcp://127.0.0.1:{port}", "--connect-timeout", "1",
-        "--out", str(out), cwd=tmp_path,
+        "--out", str(out), "--force", cwd=tmp_path,
     )  # fmt: skip
     assert r.returncode == 1
     assert f"hilbridge sweep: error: cannot connect to tcp://127.0.0.1:{port}" in r.stderr
