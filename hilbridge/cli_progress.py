@@ -3,9 +3,10 @@
 One way for every command: :func:`command_progress` wraps a command's handler (in
 :func:`hilbridge.cli_errors.run_command`) and shows how far each log being read has got
 (:func:`hilbridge.log.reader.reading_progress`); a command that computes rather than reads
-(``sim``, resim, ``plan``) passes :meth:`Progress.simulated` or :meth:`Progress.fraction` to
-its library function as that function's progress callback. tqdm rather than our own line: it
-rate-limits redraws, sizes the bar to the terminal and estimates the time left.
+(``sim``, resim, ``plan``, ``identify --model full``'s output-error fit, ``sweep``) passes
+:meth:`Progress.simulated`, :meth:`Progress.fraction` or :meth:`Progress.counted` to its library
+function as that function's progress callback. tqdm rather than our own line: it rate-limits
+redraws, sizes the bar to the terminal and estimates the time left.
 """
 
 from __future__ import annotations
@@ -23,6 +24,12 @@ from tqdm import tqdm
 from hilbridge.log.reader import reading_progress
 
 _FORMAT = "{desc}: {percentage:3.0f}% |{bar}| {elapsed}<{remaining}{postfix}"
+#: items of a known total (a sweep's runs): the count beside the bar
+_COUNT_FORMAT = (
+    "{desc}: {percentage:3.0f}% |{bar}| {n_fmt}/{total_fmt} {elapsed}<{remaining}{postfix}"
+)
+#: items of a total not known beforehand (an iterative fit's simulations): a count, no bar
+_OPEN_FORMAT = "{desc}: {n_fmt} {unit} | {elapsed}{postfix}"
 
 
 def _size(stream: TextIO) -> tuple[int, int]:
@@ -43,24 +50,34 @@ class Progress:
         self.enabled = enabled
         self._phase: str | None = None
         self._bar: tqdm[None] | None = None
+        #: the phase has just started: its first count is where it starts from
+        self._fresh = False
         self._stream = stream or sys.stderr
 
-    def _start(self, phase: str) -> tqdm[None]:
+    def _start(
+        self, phase: str, total: float | None = 1.0, fmt: str = _FORMAT, unit: str = "it"
+    ) -> tqdm[None]:
         if self._bar is None:
             self._bar = tqdm(
-                total=1.0,
+                total=total,
                 desc=f"{self.command}: {phase}",
                 file=self._stream,
-                bar_format=_FORMAT,
+                bar_format=fmt,
+                unit=unit,
                 leave=False,
                 mininterval=0.2,
                 ncols=_size(self._stream)[0],
                 nrows=_size(self._stream)[1],
             )
         elif phase != self._phase:
-            self._bar.reset(total=1.0)
+            self._bar.bar_format, self._bar.unit, self._bar.initial = fmt, unit, 0
+            self._bar.set_postfix_str("", refresh=False)
             self._bar.set_description_str(f"{self.command}: {phase}", refresh=False)
+            self._bar.reset(total=float("inf") if total is None else total)  # inf: None
+        else:
+            return self._bar
         self._phase = phase
+        self._fresh = True
         return self._bar
 
     def fraction(self, done: float, phase: str = "working") -> None:
@@ -68,8 +85,29 @@ class Progress:
         if not self.enabled:
             return
         bar = self._start(phase)
+        self._fresh = False
         if done < bar.n:
             bar.reset(total=1.0)
+        bar.update(done - bar.n)
+
+    def counted(
+        self, done: int, total: int | None, phase: str, unit: str = "", postfix: str = ""
+    ) -> None:
+        """``done`` ``unit`` of ``total`` (None: a total not known beforehand, as an iterative
+        fit's simulations: a count and the time, no bar) of ``phase``; ``postfix`` follows.
+        The phase's first count is where it starts (a resumed sweep's kept runs), not work
+        done in its time: the estimate of the time left counts from there."""
+        if not self.enabled:
+            return
+        fmt = _COUNT_FORMAT if total is not None else _OPEN_FORMAT
+        bar = self._start(phase, total, fmt, unit or "it")
+        if postfix:
+            bar.set_postfix_str(postfix, refresh=False)
+        if self._fresh:
+            self._fresh = False
+            bar.initial = bar.n = done
+            bar.refresh()
+            return
         bar.update(done - bar.n)
 
     def read(self, path: str, done: float) -> None:

@@ -138,6 +138,12 @@ def run_identify_full(args: argparse.Namespace) -> int:
 
     _writable(args.json, "JSON")
     _writable(args.write_profile, "profile")
+    bar = progress_of(args)
+
+    def fitting(simulations: int, evaluations: int) -> None:
+        bar.counted(simulations, None, "output-error fit", "simulations",
+                    f"{evaluations} least-squares evaluations")  # fmt: skip
+
     ident = identify_full(
         args.logs,
         _pick_source(args.logs, args.source),
@@ -145,7 +151,9 @@ def run_identify_full(args: argparse.Namespace) -> int:
         args.environment,
         args.estimator,
         args.form,
+        progress=fitting,
     )
+    bar.close()  # off the line the tables start on
     names = list(ident.estimates) if args.estimator == "both" else [ident.chosen]
     for i, name in enumerate(names):
         if i:

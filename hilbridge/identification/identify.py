@@ -36,7 +36,7 @@ from hilbridge.identification.equation_error import (
     produced_wrench,
 )
 from hilbridge.identification.identifiability import Verdict, condition_number
-from hilbridge.identification.output_error import ChannelFit, fit_output_error
+from hilbridge.identification.output_error import ChannelFit, FitProgress, fit_output_error
 from hilbridge.identification.parameters import DOF_NAMES, ParameterSet
 from hilbridge.identification.reconstruct import Motion, from_sensors, from_truth, smoothed
 from hilbridge.identification.simulate import DEFAULT_STEP_S
@@ -168,8 +168,10 @@ def identify_full(
     estimator: Estimator = "auto",
     form: Form = "joint",
     step_s: float = DEFAULT_STEP_S,
+    progress: FitProgress | None = None,
 ) -> Identification:
-    """Identify the whole vehicle from ``logs`` (see the module docstring)."""
+    """Identify the whole vehicle from ``logs`` (see the module docstring); ``progress``
+    hears how far the output-error fit has got (:data:`FitProgress`)."""
     if not logs:
         raise AnalysisError("identify needs at least one log")
     if estimator not in ESTIMATORS:
@@ -212,8 +214,9 @@ def identify_full(
                     start[k] = p.prior
         candidates = [k for k in range(len(params)) if k not in still]
         oe = fit_output_error(
-            params, trials, start, candidates, step_s=step_s, fixed_verdicts=still
-        )
+            params, trials, start, candidates, step_s=step_s, fixed_verdicts=still,
+            progress=progress,
+        )  # fmt: skip
         free = list(oe.free)
         estimates["output-error"] = Estimate(
             "output error",

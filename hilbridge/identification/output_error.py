@@ -20,7 +20,7 @@ prior values and are reported as not identifiable.
 from __future__ import annotations
 
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -41,6 +41,10 @@ MAX_EVALUATIONS = 60
 SIGMA_FLOOR = 0.05
 #: the residual of a simulation that failed (diverged, or pitched to ±90°), per component
 FAILED = 1e3
+
+#: how far a fit has got: (trial simulations run, least_squares' function evaluations); the
+#: total is not known beforehand (the fit stops when it has converged)
+FitProgress = Callable[[int, int], None]
 
 
 @dataclass(frozen=True)
@@ -108,6 +112,8 @@ class _Problem:
             if t.channel(channel) is not None
         ]
         self.simulations = 0
+        #: told after each simulation of a trial (the fit's progress)
+        self.on_simulation: Callable[[], None] | None = None
         self._last: tuple[bytes, Array] | None = None
 
     @property
@@ -141,6 +147,9 @@ class _Problem:
                                  step_s=self.step_s)  # fmt: skip
             except ModelError:
                 return None
+            finally:
+                if self.on_simulation is not None:
+                    self.on_simulation()
             per = []
             for s in trial.series:
                 x, xd = trace.at(s.t, s.channel.delay_s)
@@ -221,6 +230,7 @@ def fit_output_error(
     *,
     step_s: float = DEFAULT_STEP_S,
     fixed_verdicts: dict[int, Verdict] | None = None,
+    progress: FitProgress | None = None,
 ) -> OutputErrorResult:
     """Fit ``candidates`` (indices of ``params``) from ``start`` (a full vector: the others
     stay there), with each trial's initial heading and depth (:data:`INITIAL_STATE`). Those
@@ -233,9 +243,16 @@ def fit_output_error(
     the weights, and a second fit would cost as much as the first for a change far inside the
     confidence intervals. Each simulation of a trial is what costs: the Jacobian the subset
     selection computed is least_squares' first, and forward differences start from the point
-    just evaluated."""
+    just evaluated. ``progress`` hears of each simulation (:data:`FitProgress`)."""
     keys = list(params.keys)
+    spent = evaluations = 0
+
+    def tell() -> None:
+        if progress is not None:
+            progress(spent + problem.simulations, evaluations)
+
     problem = _Problem(params, trials, start, candidates, step_s)
+    problem.on_simulation = tell
     n_init = len(problem.initial)
     z0 = problem.z_of(start)
     problem.relax(z0)
@@ -250,7 +267,6 @@ def fit_output_error(
             free.append(k)
         else:
             verdicts[k] = first[i]
-    spent = 0
     base = start.copy()
     for k in candidates:
         if k not in free:
@@ -260,6 +276,7 @@ def fit_output_error(
     else:
         spent = problem.simulations
         problem = _Problem(params, trials, base, free, step_s)
+        problem.on_simulation = tell
         problem.relax(problem.z_of(base))
         jac0 = np.empty((0, 0))
     lo, hi = _bounds(params, free, n_init)
@@ -270,8 +287,13 @@ def fit_output_error(
             return jac0
         return _jacobian(problem, zj)
 
+    def residuals(zf: Array) -> Array:
+        nonlocal evaluations
+        evaluations += 1  # least_squares' own count (its nfev), as it goes
+        return problem.weighted(zf)
+
     result = least_squares(
-        problem.weighted, z_start, jac=jacobian, bounds=(lo, hi), method="trf",
+        residuals, z_start, jac=jacobian, bounds=(lo, hi), method="trf",
         x_scale="jac", ftol=TOLERANCE, xtol=TOLERANCE, gtol=TOLERANCE,
         max_nfev=MAX_EVALUATIONS,
     )  # fmt: skip

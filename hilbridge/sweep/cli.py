@@ -91,6 +91,7 @@ def add_sweep(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 
 def run_sweep_cli(args: argparse.Namespace) -> int:
+    from hilbridge.cli_progress import progress_of
     from hilbridge.sweep.engine import SweepOptions, run_sweep
     from hilbridge.sweep.plots import PLOT_PATTERNS
     from hilbridge.sweep.results import RESULTS, read_results
@@ -107,13 +108,18 @@ def run_sweep_cli(args: argparse.Namespace) -> int:
         )
     refuse_overwrite_in(args.plot, PLOT_PATTERNS, args.force, "--plot")
     print(describe(spec), flush=True)
+    bar = progress_of(args)
+
+    def progress(done: int, runs: int, failed: int) -> None:
+        bar.counted(done, runs, "runs", postfix=f"{failed} failed" if failed else "")
+
     opts = SweepOptions(
         out_dir=str(out),
         scheduler=args.scheduler,
         workers=args.workers,
         resume=args.resume,
         keep_logs=args.keep_logs,
-        progress=not args.quiet and sys.stderr.isatty(),
+        progress=progress,
         dashboard=args.dashboard,
         connect_timeout_s=args.connect_timeout,
     )
@@ -128,6 +134,7 @@ def run_sweep_cli(args: argparse.Namespace) -> int:
     try:
         outcome = run_sweep(spec, opts)
     finally:
+        bar.close()  # off the line the summary starts on
         for s, handler in previous.items():
             signal.signal(s, handler)
     reused = f", {outcome.reused} kept from the previous results" if outcome.reused else ""

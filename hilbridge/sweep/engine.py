@@ -29,7 +29,6 @@ from typing import Any
 import pyarrow as pa
 
 from hilbridge.errors import HilbridgeError
-from hilbridge.sweep.progress import Progress
 from hilbridge.sweep.results import RESULTS, ResultsWriter, read_results
 from hilbridge.sweep.run import metric_columns, run_row
 from hilbridge.sweep.spec import SweepSpec
@@ -54,7 +53,9 @@ class SweepOptions:
     workers: int | None = None
     resume: bool = False
     keep_logs: bool = False
-    progress: bool = True
+    #: told (runs done, of runs, failed) at the start (the kept runs done) and after each run
+    #: (the command's bar: hilbridge.cli_progress)
+    progress: Callable[[int, int, int], None] | None = None
     #: the LocalCluster's dashboard address ("[host]:port"; None: off)
     dashboard: str | None = None
     #: how long to wait for a scheduler to answer (s)
@@ -131,7 +132,8 @@ def run_sweep(
     failed = ran = 0
     interrupted = False
     where = "this process (serially, no Dask)"
-    progress = Progress(spec.runs, len(done), enabled=opts.progress)
+    progress = opts.progress or (lambda done, runs, failed: None)
+    progress(len(done), spec.runs, 0)
     writer: ResultsWriter | None = None
 
     def take(row: dict[str, Any]) -> None:
@@ -140,7 +142,7 @@ def run_sweep(
         writer.add(row)
         ran += 1
         failed += row["error"] is not None
-        progress.update(row["error"] is not None)
+        progress(len(done) + ran, spec.runs, failed)
         if on_row is not None:
             on_row(row)
 
@@ -164,7 +166,6 @@ def run_sweep(
     finally:
         if writer is not None:
             path = writer.finish()
-        progress.close()
     if writer is None:  # interrupted while the cluster started: nothing was written
         path = out_dir / RESULTS
         if not path.is_file():

@@ -181,7 +181,7 @@ def test_local_cluster_by_default_ctrl_c_then_resume(
             if not data:
                 return
             terminal.append(data)
-            if not sent and re.search(rb"\] [1-9]/8 ", b"".join(terminal)):
+            if not sent and re.search(rb"\| [1-9]/8 ", b"".join(terminal)):
                 os.killpg(proc.pid, signal.SIGINT)
                 sent = True
 
@@ -214,7 +214,8 @@ def test_local_cluster_by_default_ctrl_c_then_resume(
     assert proc.returncode == 130, text
     assert "interrupted" in text and "--resume" in text
     assert "KeyboardInterrupt" not in text  # the workers did not take the Ctrl-C for their own
-    assert re.search(r"sweep \[#+\.+\] 1/8 \(12%\), 0:\d\d elapsed, ~\d+:\d\d left", text), text
+    # the bar (hilbridge.cli_progress): runs done of the total, the time so far and left
+    assert re.search(r"sweep: runs: +12% \|.*\| 1/8 \d\d:\d\d<\d\d:\d\d", text), text
     assert f"a local cluster on 127.0.0.1, {os.cpu_count()} workers" in stdout
     # scheduler, workers, nannies and their HTTP servers: all on loopback, and whichever HTTP
     # server a probe reached before the cluster closed serves no Prometheus metrics (what each

@@ -4,7 +4,6 @@ TapRecorder exactly what it would write to MCAP, and keeping its log changes no 
 
 from __future__ import annotations
 
-import io
 import json
 import socket
 from pathlib import Path
@@ -20,7 +19,6 @@ from hilbridge.mission import build_plan
 from hilbridge.model.vehicle import load_vehicle
 from hilbridge.profiles import load_mission_profile
 from hilbridge.sim import simulate
-from hilbridge.sweep.progress import Progress
 from hilbridge.sweep.run import run_row
 from hilbridge.sweep.spec import load_spec
 from tests.sweep.helpers import run_cli, sweep_here, write_spec
@@ -185,20 +183,18 @@ def test_an_unreachable_scheduler_is_an_error_and_leaves_the_results(tmp_path: P
     assert (out / "results.parquet").read_bytes() == b"an earlier sweep's results"
 
 
-def test_the_progress_line_estimates_the_time_left() -> None:
-    stream = io.StringIO()
-    p = Progress(10, done=2, stream=stream, enabled=True, interval_s=0.0)
-    p.start -= 30.0  # 30 s ago
-    p.update()
-    p.update(failed=True)
-    # 2 runs in 30 s, 6 to go: 90 s left
-    assert p.line(p.start + 30.0) == (
-        "sweep [############..................] 4/10 (40%), 1 failed, 0:30 elapsed, ~1:30 left"
+def test_the_progress_is_told_runs_done_of_total_and_failures(tmp_path: Path) -> None:
+    """The engine's progress callback (the command's bar: tests/test_cli_progress.py shows it
+    on a terminal): the kept runs first, then each run as it ends, failures counted."""
+    from hilbridge.sweep.engine import SweepOptions, run_sweep
+
+    spec = load_spec(write_spec(tmp_path / "failing.toml", FAILING))
+    told: list[tuple[int, int, int]] = []
+    opts = SweepOptions(
+        out_dir=str(tmp_path / "out"), workers=0, progress=lambda *a: told.append(a)
     )
-    p.close()
-    assert stream.getvalue().endswith("\n") and "\r" in stream.getvalue()
-    quiet = io.StringIO()
-    q = Progress(3, stream=quiet, enabled=False)
-    q.update()
-    q.close()
-    assert quiet.getvalue() == ""
+    run_sweep(spec, opts)
+    assert told == [(0, 4, 0), (1, 4, 0), (2, 4, 0), (3, 4, 0), (4, 4, 1)]  # run 3 fails
+    told.clear()
+    run_sweep(spec, SweepOptions(**{**opts.__dict__, "resume": True}))
+    assert told == [(3, 4, 0), (4, 4, 1)]  # 3 kept; the failed run is run again, and fails
