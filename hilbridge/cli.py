@@ -505,6 +505,9 @@ def _run_replay(args: argparse.Namespace) -> int:
             stop_signals() as stop,
             RecorderLink(out, metadata=replay_metadata(args.log, args.speed)) as recorder,
         ):
+            from hilbridge.log.inputs import carry_profiles
+
+            carry_profiles(recorder, args.log)  # the profiles the recorded run ran with
             sent = playback(
                 args.log,
                 recorder,

@@ -7,7 +7,8 @@ was read from (:func:`hilbridge.profiles.loader.read_profile` keeps them as ``ra
 --mode resim``, ``compare`` and ``identify`` load the profiles from there by default
 (:func:`profile_of_log`), so that a log is enough on any machine; ``--vehicle`` (and the
 others) still override, and a log written before (no attachments) falls back to the path its
-``run`` metadata names.
+``run`` metadata names. A playback's log carries the played log's profiles
+(:func:`carry_profiles`).
 
 Attachments are MCAP's own records for files (the MCAP specification, "Attachment"); Foxglove
 lists them in its attachments panel.
@@ -30,6 +31,7 @@ __all__ = [
     "StoredProfile",
     "attach_profiles",
     "attachment_name",
+    "carry_profiles",
     "profile_of_log",
     "stored_profiles",
 ]
@@ -105,6 +107,16 @@ def stored_profiles(log: str | os.PathLike[str]) -> dict[str, StoredProfile]:
         if sep and kind in _LOADERS and a.media_type == MEDIA_TYPE and kind not in out:
             out[kind] = StoredProfile(kind, path, bytes(a.data), os.fspath(log))
     return out
+
+
+def carry_profiles(recorder: _Attaches, log: str | os.PathLike[str]) -> dict[str, StoredProfile]:
+    """Store in ``recorder``'s log the profiles ``log`` stores, as it stores them (original
+    path, exact bytes): a log made from another (``replay --mode playback``) ran with that
+    log's profiles. Returns them."""
+    stored = stored_profiles(log)
+    for s in stored.values():
+        recorder.attach(attachment_name(s.kind, s.path), s.data, media_type=MEDIA_TYPE)
+    return stored
 
 
 def profile_of_log(

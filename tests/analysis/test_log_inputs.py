@@ -177,3 +177,22 @@ def test_a_run_without_thrust_commands_compares_as_zero_force(
     force = out.split("force:")[1].split("\n")[0]
     assert "mean error +0 N" in force  # zero against zero
     assert "per-DOF velocity" in out
+
+
+def test_a_playback_log_carries_the_played_logs_profiles(
+    run_elsewhere: tuple[Path, Path], tmp_path: Path
+) -> None:
+    """`replay --mode playback` re-emits a run's device output: its log stores the profiles
+    that run ran with (the played log's attachments, copied: path and bytes as stored)."""
+    log, _ = run_elsewhere
+    ok(hb(tmp_path, "replay", str(log), "--mode", "playback", "--clock", "fast",
+          "--devices", "compass", "--start-delay", "0", "--run-dir", str(tmp_path / "play"),
+          "--out", "replay.mcap", "--quiet"))  # fmt: skip
+    played = tmp_path / "replay.mcap"
+    assert open_log(played).metadata()["run"]["command"] == "replay --mode playback"
+    source = {k: (s.path, s.data) for k, s in stored_profiles(log).items()}
+    carried = {k: (s.path, s.data) for k, s in stored_profiles(played).items()}
+    assert set(carried) == {"vehicle", "environment", "bridge", "timing"}
+    assert carried == source
+    assert all(a.media_type == MEDIA_TYPE for a in open_log(played).attachments())
+    assert stored_profiles(played)["vehicle"].load().source == source["vehicle"][0]
