@@ -196,3 +196,17 @@ def test_a_playback_log_carries_the_played_logs_profiles(
     assert carried == source
     assert all(a.media_type == MEDIA_TYPE for a in open_log(played).attachments())
     assert stored_profiles(played)["vehicle"].load().source == source["vehicle"][0]
+
+
+def test_a_run_log_stores_its_mission_and_scenario(tmp_path: Path) -> None:
+    from tests.integration.bridge_process import fast_run
+
+    log = tmp_path / "run.mcap"
+    made = fast_run(tmp_path, log, 1.0, "--mission", "step_thrust",
+                    "--scenario", "sensor_and_thruster_faults")  # fmt: skip
+    assert made.returncode == 0, made.stderr
+    stored = stored_profiles(log)
+    assert set(stored) == {"vehicle", "environment", "bridge", "mission", "scenario"}
+    assert stored["mission"].data == (REPO / "profiles/missions/step_thrust.toml").read_bytes()
+    scenario = REPO / "profiles/scenarios/sensor_and_thruster_faults.toml"
+    assert stored["scenario"].data == scenario.read_bytes()
