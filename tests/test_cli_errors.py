@@ -228,6 +228,101 @@ def test_resim_and_export_refuse_existing_outputs(tmp_path: Path, sim_log: Path)
     assert (csv / "truth_state.csv").is_file()
 
 
+def test_plan_twice_needs_force(tmp_path: Path) -> None:
+    args = ("plan", "tank_square", "--environment", "dsto_tank", "--quiet", "--out", "m.toml")
+    first = hilbridge(*args, cwd=tmp_path)
+    assert first.returncode == 0, first.stderr
+    mission = tmp_path / "m.toml"
+    mission.write_text("# edited by hand\n" + mission.read_text())
+    before = mission.read_bytes()
+    again = hilbridge(*args, cwd=tmp_path)
+    assert again.returncode == 2
+    assert "m.toml: exists; give another --out, or --force" in one_error_line(again, "plan")
+    assert again.stdout == ""  # refused before the plan was computed (its report)
+    assert mission.read_bytes() == before
+    forced = hilbridge(*args, "--force", cwd=tmp_path)
+    assert forced.returncode == 0, forced.stderr
+    assert not mission.read_text().startswith("# edited by hand")
+
+
+def test_excite_refuses_an_existing_mission(tmp_path: Path) -> None:
+    (tmp_path / "excite.toml").write_text("kept\n")
+    proc = hilbridge("excite", cwd=tmp_path)
+    assert proc.returncode == 2
+    assert "excite.toml: exists; give another --out, or --force" in one_error_line(proc, "excite")
+    assert proc.stdout == ""  # before the design and its check flight
+    assert (tmp_path / "excite.toml").read_text() == "kept\n"
+
+
+@pytest.mark.parametrize(
+    ("args", "written", "option"),
+    [
+        (("identify", "LOG", "--json", "id.json"), "id.json", "--json"),
+        (("identify", "LOG", "--model", "full", "--json", "id.json"), "id.json", "--json"),
+        (("identify", "LOG", "--model", "full", "--write-profile", "p.toml"), "p.toml",
+         "--write-profile"),
+        (("compare", "LOG", "LOG", "--json", "c.json"), "c.json", "--json"),
+    ],
+    ids=lambda v: " ".join(v) if isinstance(v, tuple) else v,
+)  # fmt: skip
+def test_analysis_results_are_not_overwritten(
+    tmp_path: Path, sim_log: Path, args: tuple[str, ...], written: str, option: str
+) -> None:
+    (tmp_path / written).write_text("kept")
+    proc = hilbridge(*(str(sim_log) if a == "LOG" else a for a in args), cwd=tmp_path)
+    assert proc.returncode == 2
+    line = one_error_line(proc, args[0])
+    assert f"{written}: exists; give another {option}, or --force to overwrite it" in line
+    assert proc.stdout == ""  # before the logs were read (no "source: ..." line)
+    assert (tmp_path / written).read_text() == "kept"
+
+
+def test_compare_plot_folder_refused_only_for_the_figures_it_writes(
+    tmp_path: Path, sim_log: Path
+) -> None:
+    plots = tmp_path / "plots"
+    plots.mkdir()
+    (plots / "notes.txt").write_text("mine")  # not a file compare writes: no reason to refuse
+    proc = hilbridge("compare", str(sim_log), str(sim_log), "--plot", "plots", "--quiet",
+                     cwd=tmp_path)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    figures = sorted(p.name for p in plots.glob("fig*.png"))
+    assert len(figures) == 3
+    stamp = {name: (plots / name).stat().st_mtime_ns for name in figures}
+    again = hilbridge("compare", str(sim_log), str(sim_log), "--plot", "plots", cwd=tmp_path)
+    assert again.returncode == 2
+    line = one_error_line(again, "compare")
+    assert f"plots: holds {figures[0]} and 2 more already; give another --plot, or --force" in line
+    assert {name: (plots / name).stat().st_mtime_ns for name in figures} == stamp
+    forced = hilbridge("compare", str(sim_log), str(sim_log), "--plot", "plots", "--force",
+                       "--quiet", cwd=tmp_path)  # fmt: skip
+    assert forced.returncode == 0, forced.stderr
+    assert (plots / "notes.txt").read_text() == "mine"
+
+
+def test_sweep_keeps_earlier_results_and_plots(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "results.parquet").write_bytes(b"an earlier sweep")
+    proc = hilbridge("sweep", "identification_noise", "--workers", "0", "--out", "out",
+                     cwd=tmp_path)  # fmt: skip
+    assert proc.returncode == 2
+    line = one_error_line(proc, "sweep")
+    assert "results.parquet: exists; give another --out, --resume to run only the runs it " in line
+    assert "or --force to overwrite it" in line
+    assert proc.stdout == ""  # refused before the sweep started
+    plots = tmp_path / "plots"
+    plots.mkdir()
+    (plots / "hist_k_L.png").write_bytes(b"an earlier plot")
+    proc = hilbridge("sweep", "identification_noise", "--workers", "0", "--out", "new",
+                     "--plot", "plots", cwd=tmp_path)  # fmt: skip
+    assert proc.returncode == 2
+    assert "plots: holds hist_k_L.png already; give another --plot" in one_error_line(proc, "sweep")
+    assert (out / "results.parquet").read_bytes() == b"an earlier sweep"
+    assert (plots / "hist_k_L.png").read_bytes() == b"an earlier plot"
+    assert not (tmp_path / "new").exists()
+
+
 # -- messages ---------------------------------------------------------------------------------
 
 
