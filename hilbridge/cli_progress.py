@@ -109,6 +109,8 @@ class Progress:
             bar.refresh()
             return
         bar.update(done - bar.n)
+        if total is not None and done >= total:
+            bar.refresh()  # the end is shown, however soon after the last redraw it came
 
     def read(self, path: str, done: float) -> None:
         """How far the read of the log ``path`` has got (the reader's callback)."""

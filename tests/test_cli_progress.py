@@ -53,11 +53,17 @@ def on_terminal(args: list[str], cwd: Path) -> tuple[int, str, str]:
 
 @pytest.fixture(scope="module")
 def logs(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """The README's first log (the stepped-thrust experiment) and its re-simulation."""
+    """The README's first log (the stepped-thrust experiment) and its re-simulation; its
+    first 6 s (for an output-error fit of seconds); a sweep of 4 short runs, the last failing."""
+    from tests.sweep.helpers import write_spec
+    from tests.sweep.test_runs import FAILING
+
     folder = tmp_path_factory.mktemp("logs")
+    write_spec(folder / "failing.toml", FAILING)
     for args in (
         ["sim", "--quiet", "--pose-rate", "0"],
         ["replay", "sim.mcap", "--mode", "resim", "--quiet"],
+        ["sim", "--quiet", "--duration", "6", "--out", "short.mcap"],
     ):
         proc = subprocess.run(
             [sys.executable, "-m", "hilbridge.cli", *args],
@@ -95,15 +101,58 @@ def test_a_bar_on_a_terminal(logs: Path, args: list[str], phase: str) -> None:
     assert stdout.strip(), "the result still goes to stdout"
 
 
+#: the output-error fit of identify --model full: no total known beforehand, a count
+FIT = ["identify", "--model", "full", "short.mcap", "--source", "sensor", "--estimator",
+       "output-error"]  # fmt: skip
+#: a sweep of 4 runs, serially, the last one failing
+SWEEP = ["sweep", "failing.toml", "--workers", "0", "--force"]
+
+
+def test_the_output_error_fit_counts_its_simulations(logs: Path) -> None:
+    code, stdout, shown = on_terminal(FIT, logs)
+    assert code == 0, shown
+    found = re.findall(
+        r"identify: output-error fit: (\d+) simulations \| \d\d:\d\d, (\d+) least-squares "
+        r"evaluations",
+        shown,
+    )
+    assert found, shown[-2000:]
+    sims = [int(n) for n, _ in found]
+    assert sims == sorted(sims) and sims[-1] > sims[0] > 0  # it advanced as the fit went
+    assert int(found[-1][1]) >= 1
+    assert _bar("identify", "reading short.mcap").search(shown), shown[-2000:]
+    assert "output error" in stdout  # the table, on stdout
+
+
+def test_the_sweep_bar_counts_runs_and_failures(logs: Path) -> None:
+    code, stdout, shown = on_terminal([*SWEEP, "--out", "swept"], logs)
+    assert code == 0, shown
+    # tqdm's line (hilbridge.cli_progress), as every command's: runs done of total, failures
+    assert re.search(r"sweep: runs: +0% \|.*\| 0/4 ", shown), shown[-2000:]
+    assert re.search(r"sweep: runs: +100% \|.*\| 4/4 \d\d:\d\d<\d\d:\d\d, 1 failed", shown), shown[
+        -2000:
+    ]
+    assert "ran 4 runs (1 failed)" in stdout
+
+
 def test_no_bar_with_quiet(logs: Path) -> None:
-    for args in (["timing", "sim.mcap", "--quiet"], ["sim", "--quiet", "--out", "q.mcap"]):
-        code, _, shown = on_terminal([*args, *(["--force"] if args[0] == "sim" else [])], logs)
+    for args in (
+        ["timing", "sim.mcap", "--quiet"],
+        ["sim", "--quiet", "--out", "q.mcap", "--force"],
+        [*FIT, "--quiet"],
+        [*SWEEP, "--out", "swept_quiet", "--quiet"],
+    ):
+        code, _, shown = on_terminal(args, logs)
         assert code in (0, 1), shown
         assert "%" not in shown and "|" not in shown, shown
 
 
 def test_no_bar_on_a_pipe(logs: Path) -> None:
-    for args in (["timing", "sim.mcap"], ["sim", "--out", "p.mcap", "--force"]):
+    for args in (
+        ["timing", "sim.mcap"],
+        ["sim", "--out", "p.mcap", "--force"],
+        [*SWEEP, "--out", "swept_pipe"],
+    ):
         proc = subprocess.run(
             [sys.executable, "-m", "hilbridge.cli", *args],
             cwd=logs,
