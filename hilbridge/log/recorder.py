@@ -220,38 +220,59 @@ class Recorder:
         Non-finite floats raise :class:`LogError` naming the topic: they are not JSON and
         indicate a model bug.
         """
-        self._check_open()
-        topic = self._topics.get(channel_id)
-        if topic is None:
+        # the checks in the order of the common case first: this runs for every message of a
+        # batch run (2 a physics step), so exact types are tested before the general ones
+        if self._closed:
+            self._check_open()
+        sequence = self._sequences.get(channel_id)
+        if sequence is None:
             raise LogError(f"{self._path}: unknown channel id {channel_id}")
-        if isinstance(message, _BYTES_LIKE):
-            data = bytes(message)
-        elif isinstance(message, str):
-            data = message.encode()
+        kind = type(message)
+        if kind is bytes:
+            data = message
+        elif kind is str:
+            data = message.encode()  # type: ignore[union-attr]
         else:
-            try:
-                data = json.dumps(
-                    message if isinstance(message, dict) else dict(message),
-                    separators=(",", ":"),
-                    allow_nan=False,
-                    default=_json_default,
-                ).encode()
-            except (TypeError, ValueError) as exc:
-                raise LogError(f"{self._path}: message on {topic!r} is not JSON: {exc}") from exc
-        log_time = self._check_time(log_time_ns, topic)
-        publish_time = (
-            log_time if publish_time_ns is None else self._check_time(publish_time_ns, topic)
-        )
-        sequence = (self._sequences[channel_id] + 1) & _U32_MASK
-        self._sequences[channel_id] = sequence
-        self._writer.add_message(
-            channel_id=channel_id,
-            log_time=log_time,
-            data=data,
-            publish_time=publish_time,
-            sequence=sequence,
-        )
+            data = self._encode(channel_id, message)
+        if type(log_time_ns) is not int or not 0 <= log_time_ns < _U64:
+            log_time_ns = self._check_time(log_time_ns, self._topics[channel_id])
+        if publish_time_ns is None:
+            publish_time_ns = log_time_ns
+        elif type(publish_time_ns) is not int or not 0 <= publish_time_ns < _U64:
+            publish_time_ns = self._check_time(publish_time_ns, self._topics[channel_id])
+        sequence = self._sequences[channel_id] = (sequence + 1) & _U32_MASK
+        self._writer.add_message(channel_id, log_time_ns, data, publish_time_ns, sequence)  # type: ignore[arg-type]
         self._count += 1
+
+    def write_format(
+        self,
+        channel_id: int,
+        log_time_ns: int,
+        fmt: str,
+        values: tuple[Any, ...],
+        publish_time_ns: int | None = None,
+    ) -> None:
+        """:meth:`write` of the JSON ``fmt % values`` (what
+        :func:`hilbridge.log.deferred.writer` hands a producer of formatted messages, the
+        truth and the pose at every physics step: one call instead of three)."""
+        self.write(channel_id, log_time_ns, (fmt % values).encode(), publish_time_ns)
+
+    def _encode(self, channel_id: int, message: Any) -> bytes:
+        """The bytes of a message that is not plain ``bytes`` or ``str`` (see :meth:`write`)."""
+        if isinstance(message, _BYTES_LIKE):
+            return bytes(message)
+        if isinstance(message, str):
+            return message.encode()
+        try:
+            return json.dumps(
+                message if isinstance(message, dict) else dict(message),
+                separators=(",", ":"),
+                allow_nan=False,
+                default=_json_default,
+            ).encode()
+        except (TypeError, ValueError) as exc:
+            topic = self._topics[channel_id]
+            raise LogError(f"{self._path}: message on {topic!r} is not JSON: {exc}") from exc
 
     def write_trusted(self, channel_id: int, log_time_ns: int, data: bytes | str) -> None:
         """:meth:`write` without the checks, for a caller that formats its own JSON at every

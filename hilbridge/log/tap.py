@@ -64,6 +64,17 @@ class NullRecorder:
     def write_trusted(self, channel_id: int, log_time_ns: int, data: bytes | str) -> None:
         self._count += 1
 
+    def write_format(
+        self,
+        channel_id: int,
+        log_time_ns: int,
+        fmt: str,
+        values: tuple[Any, ...],
+        publish_time_ns: int | None = None,
+    ) -> None:
+        """A formatted message (:func:`hilbridge.log.deferred.writer`), dropped unformatted."""
+        self._count += 1
+
     def event(self, log_time_ns: int, level: Any, message: str, *args: Any, **kw: Any) -> None:
         self._count += 1
 
@@ -154,6 +165,25 @@ class TapRecorder(NullRecorder):
         tap = self._tapped.get(channel_id)
         if tap is not None:
             tap.append((log_time_ns, data))
+        self._count += 1
+
+    def write_format(
+        self,
+        channel_id: int,
+        log_time_ns: int,
+        fmt: str,
+        values: tuple[Any, ...],
+        publish_time_ns: int | None = None,
+    ) -> None:
+        """``fmt % values``, formatted only if it is tapped or passed on: a sweep's run does not
+        pay for the JSON of the poses and truths it drops."""
+        tap = self._tapped.get(channel_id)
+        if tap is not None or self.inner is not None:
+            message = fmt % values
+            if self.inner is not None:
+                self.inner.write(channel_id, log_time_ns, message, publish_time_ns)
+            if tap is not None:
+                tap.append((log_time_ns, message))
         self._count += 1
 
     def event(self, log_time_ns: int, level: Any, message: str, *args: Any, **kw: Any) -> None:
