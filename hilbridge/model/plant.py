@@ -23,7 +23,7 @@ from hilbridge.model.boundaries import Boundaries
 from hilbridge.model.contact import ContactEvent, ContactModel
 from hilbridge.model.environment import CurrentProcess
 from hilbridge.model.fast import FastModel
-from hilbridge.model.truth import Truth
+from hilbridge.model.truth import Truth, make_truth
 from hilbridge.model.vehicle import Vehicle
 from hilbridge.seeding import stream
 from hilbridge.units import NS_PER_S
@@ -213,14 +213,16 @@ class Plant:
     def last_truth(self) -> Truth:
         """The truth at the start of the last step (t_k)."""
         s, d = self.last_state, self.last_derivative
-        return Truth(
-            self.last_t_ns,
-            s[:6],
-            s[6:],
-            d[6:],
-            self.last_thrust,
-            self.command,
-            self.last_current,
+        return make_truth(
+            (
+                self.last_t_ns,
+                s[:6],
+                s[6:],
+                d[6:],
+                self.last_thrust,
+                self.command,
+                self.last_current,
+            )
         )
 
 

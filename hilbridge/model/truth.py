@@ -2,16 +2,19 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 
-@dataclass(frozen=True, slots=True)
-class Truth:
+class Truth(NamedTuple):
     """The true state of the vehicle and its water at model time ``t_ns``.
 
     η = [x, y, z, φ, θ, ψ] (NED m, rad); ν = [u, v, w, p, q, r] (body m/s, rad/s);
     ``nu_dot`` is dν/dt in body axes (so the inertial acceleration of CO in body axes is
     ν̇₁ + ω × ν₁); thrusts are per thruster in the vehicle profile's order (N).
+
+    Immutable. A named tuple, not a frozen dataclass: one is made at every physics step that
+    samples a sensor, and a frozen dataclass's ``__init__`` (one ``object.__setattr__`` per
+    field) cost several times :func:`make_truth`.
     """
 
     t_ns: int
@@ -21,3 +24,12 @@ class Truth:
     thrust: tuple[float, ...]
     thrust_command: tuple[float, ...]
     current_ned: tuple[float, float, float]
+
+
+def make_truth(fields: tuple[object, ...]) -> Truth:
+    """``Truth(*fields)`` without the named tuple's Python-level ``__new__``: the 7 fields in
+    their order, unchecked (the plant's hot path)."""
+    return _new(Truth, fields)  # type: ignore[no-any-return]
+
+
+_new = tuple.__new__

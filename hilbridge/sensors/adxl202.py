@@ -31,17 +31,19 @@ import numpy as np
 from hilbridge.model.truth import Truth
 from hilbridge.profiles.sensors import Adxl202Profile
 from hilbridge.sensors.base import Sensor, Site
-from hilbridge.sensors.mounting import mount_rotation, specific_force
+from hilbridge.sensors.mounting import mount_rotation
 from hilbridge.sensors.noise import Normals
 from hilbridge.units import NS_PER_S, STANDARD_GRAVITY_M_S2
 
 #: f_-3dB = 5 µF / C (datasheet: the filter's 32 kΩ internal resistor)
 BANDWIDTH_UF_HZ = 5.0
 
+_T2_FORMAT = "%.9g"
 _FORMAT = (
     '{"t":%.9f,"duty_x":%.9g,"duty_y":%.9g,"t2":%.9g,"t1_counts_x":%d,"t1_counts_y":%d,'
     '"t2_counts":%d,"accel":[%.9g,%.9g],"specific_force":[%.9g,%.9g]}'
 )
+sin, cos = math.sin, math.cos
 
 
 @dataclass(frozen=True, slots=True)
@@ -122,32 +124,48 @@ class Adxl202(Sensor[Adxl202Reading]):
         self._phase = 0.0
         self._state: tuple[float, float] | None = None
         self._normal = Normals(rng)
+        #: the message's format with the constant T2 in it (one float fewer to format a sample)
+        self._format = _FORMAT.replace('"t2":%.9g', '"t2":' + _T2_FORMAT % self.t2_s)
 
     def sample(self, truth: Truth, t_ns: int) -> Adxl202Reading:
-        _, dx, dy, t2, c1x, c1y, c2, ax, ay, fx, fy = self._measure(truth, t_ns)
-        return Adxl202Reading(t_ns, dx, dy, t2, c1x, c1y, c2, (ax, ay), (fx, fy))
+        _, dx, dy, c1x, c1y, c2, ax, ay, fx, fy = self._measure(truth, t_ns)
+        return Adxl202Reading(t_ns, dx, dy, self.t2_s, c1x, c1y, c2, (ax, ay), (fx, fy))
 
     def sample_json(self, truth: Truth, t_ns: int) -> bytes:
         # the suite's path at 1 kHz: the same message without building the dataclass
-        return (_FORMAT % self._measure(truth, t_ns)).encode()
+        return (self._format % self._measure(truth, t_ns)).encode()
 
     def _measure(
         self, truth: Truth, t_ns: int
-    ) -> tuple[float, float, float, float, int, int, int, float, float, float, float]:
-        """The message's values in its order, time in seconds."""
-        fb = specific_force(truth, self._r, self._g)
+    ) -> tuple[float, float, float, int, int, int, float, float, float, float]:
+        """The message's values in its order but T2 (a constant of the part), time in s."""
+        # specific_force(truth, self._r, self._g) written out here (the same expressions, so
+        # the same floats): this runs at every physics step, and the call and its tuple were
+        # a fifth of the sample
+        u, v, w, p, q, rr = truth.nu
+        du, dv, dw, dp, dq, dr = truth.nu_dot
+        eta = truth.eta
+        phi, theta = eta[3], eta[4]
+        x, y, z = self._r
+        g = self._g
+        cx, cy, cz = q * z - rr * y, rr * x - p * z, p * y - q * x
+        sth, cth = sin(theta), cos(theta)
+        gy, gz = g * cth * sin(phi), g * cth * cos(phi)
+        f0 = du + q * w - rr * v + dq * z - dr * y + q * cz - rr * cy + g * sth
+        f1 = dv + rr * u - p * w + dr * x - dp * z + rr * cx - p * cz - gy
+        f2 = dw + p * v - q * u + dp * y - dq * x + p * cy - q * cx - gz
         ux, uy = self._ax, self._ay
-        fx = ux[0] * fb[0] + ux[1] * fb[1] + ux[2] * fb[2]
-        fy = uy[0] * fb[0] + uy[1] * fb[1] + uy[2] * fb[2]
+        fx = ux[0] * f0 + ux[1] * f1 + ux[2] * f2
+        fy = uy[0] * f0 + uy[1] * f1 + uy[2] * f2
         gx, gy = fx / STANDARD_GRAVITY_M_S2, fy / STANDARD_GRAVITY_M_S2
-        normal = self._normal
+        nx, ny = self._normal.pair()
         if self._state is None:  # powered long before: start in the filter's steady state
             sig = self.noise_sigma_g
-            sx, sy = gx + sig[0] * normal(), gy + sig[1] * normal()
+            sx, sy = gx + sig[0] * nx, gy + sig[1] * ny
         else:
             (ax, ay), (px, py), b = self._a, self._state, self._b
-            sx = ax * px + (1.0 - ax) * gx + b[0] * normal()
-            sy = ay * py + (1.0 - ay) * gy + b[1] * normal()
+            sx = ax * px + (1.0 - ax) * gx + b[0] * nx
+            sy = ay * py + (1.0 - ay) * gy + b[1] * ny
         self._state = (sx, sy)
         fs = self._fs
         zero, sens = self._zero, self._sens
@@ -163,7 +181,6 @@ class Adxl202(Sensor[Adxl202Reading]):
             t_ns / NS_PER_S,
             duty_x,
             duty_y,
-            self.t2_s,
             t1x,
             t1y,
             t2c,

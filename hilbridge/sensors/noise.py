@@ -27,3 +27,10 @@ class Normals:
             buffer = self._buffer = self._rng.standard_normal(BLOCK).tolist()
             buffer.reverse()  # pop() from the end yields the stream in its own order
         return buffer.pop()
+
+    def pair(self) -> tuple[float, float]:
+        """The next two numbers, in the stream's order (one call for the ADXL202's two axes)."""
+        buffer = self._buffer
+        if len(buffer) >= 2:
+            return buffer.pop(), buffer.pop()
+        return self(), self()

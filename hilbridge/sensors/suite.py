@@ -68,6 +68,7 @@ class _Slot:
         "extra_readings",
         "extra_schemas",
         "extra_topics",
+        "name",
         "period_ns",
         "sample_json",
         "sensor",
@@ -76,6 +77,7 @@ class _Slot:
 
     def __init__(self, sensor: Sensor[Reading], start_ns: int) -> None:
         self.sensor = sensor
+        self.name = sensor.name
         self.sample_json = sensor.sample_json  # bound once: this runs at 1 kHz
         self.topic = sensor_topic(sensor.name)
         self.period_ns = sensor.period_ns
@@ -102,6 +104,11 @@ class Sample(NamedTuple):
     name: str
     #: the reading, when the caller asked for it (see :meth:`SensorSuite.sample_due`)
     reading: Reading | None
+
+
+#: ``_new(Sample, fields)`` is ``Sample(*fields)`` without the named tuple's Python-level
+#: ``__new__`` (one a reading, a thousand a second)
+_new = tuple.__new__
 
 
 class SensorSuite:
@@ -164,28 +171,30 @@ class SensorSuite:
         """
         t = truth.t_ns
         out: list[Sample] = []
+        new = _new
         earliest = NEVER_NS
         for slot in self._slots:
             due = slot.due_ns
             if due <= t:
-                sensor, topic, period = slot.sensor, slot.topic, slot.period_ns
-                name, extra = sensor.name, slot.extra_readings
+                topic, period, name = slot.topic, slot.period_ns, slot.name
+                extra = slot.extra_readings
                 if name in readings:
-                    sample = sensor.sample
+                    sample = slot.sensor.sample
                     while due <= t:
-                        out.append(Sample(topic, due, None, name, sample(truth, due)))
+                        out.append(new(Sample, (topic, due, None, name, sample(truth, due))))
                         due += period
                 elif extra is None:
                     sample_json = slot.sample_json
                     while due <= t:
-                        out.append(Sample(topic, due, sample_json(truth, due), name, None))
+                        out.append(new(Sample, (topic, due, sample_json(truth, due), name, None)))
                         due += period
                 else:
+                    sample = slot.sensor.sample
                     while due <= t:
-                        reading = sensor.sample(truth, due)
-                        out.append(Sample(topic, due, reading.to_json(), name, None))
+                        reading = sample(truth, due)
+                        out.append(new(Sample, (topic, due, reading.to_json(), name, None)))
                         out += [
-                            Sample(t2, due, r.to_json(), name, None)
+                            new(Sample, (t2, due, r.to_json(), name, None))
                             for t2, r in zip(slot.extra_topics, extra(reading), strict=True)
                         ]
                         due += period
