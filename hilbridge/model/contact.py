@@ -36,9 +36,9 @@ the largest of these distances. Pure: no I/O.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
@@ -56,6 +56,19 @@ RELEASE_M = 0.01
 PROXIMITY_HYSTERESIS_M = 0.05
 #: the plane that is never a contact (a vehicle floats there)
 SURFACE = "surface"
+
+
+def _far_function(planes: Sequence[tuple[float, float, float, float]]) -> Callable[..., bool]:
+    """:meth:`ContactModel.far` for these (n, d − reach) planes, written out: the plant asks it
+    at every physics step, and the loop over the planes cost more than their arithmetic."""
+    lines = ["def far(x, y, z):"]
+    for nx, ny, nz, d in planes:
+        lines.append(f"    if {nx!r} * x + {ny!r} * y + {nz!r} * z + {d!r} <= 0.0:")
+        lines.append("        return False")
+    lines.append("    return True")
+    namespace: dict[str, Any] = {}
+    exec(compile("\n".join(lines) + "\n", "<hilbridge.contact.far>", "exec"), namespace)
+    return namespace["far"]  # type: ignore[no-any-return]
 
 
 @dataclass(frozen=True, slots=True)
@@ -121,6 +134,7 @@ class ContactModel:
         self.reach_m = self.radius_m + band
         # (n, d − reach) per plane: CO is far from all when every n·p + d − reach > 0
         self._far = tuple((*p.normal, p.offset - self.reach_m) for p in self.planes)
+        self.far = _far_function(self._far)  # type: ignore[method-assign]  (the same test, unrolled)
         # M⁻¹ once, as plain floats: numpy is kept out of the per-step path
         self._minv: tuple[tuple[float, ...], ...] = tuple(
             tuple(float(v) for v in row) for row in np.linalg.inv(np.asarray(mass_matrix, float))

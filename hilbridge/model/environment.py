@@ -59,6 +59,8 @@ class CurrentProcess:
         self._other: dict[float, tuple[float, float]] = {}
         self._x = (0.0, 0.0, 0.0)
         self._noise: list[tuple[float, float, float]] = []
+        #: the current now (what :meth:`current` returns), recomputed by each step
+        self.value: Vec3 = self._value()
 
     def _factors(self, dt_s: float) -> tuple[float, float]:
         a = math.exp(-dt_s / self._tau_s) if self.enabled else 0.0
@@ -66,6 +68,9 @@ class CurrentProcess:
 
     def current(self) -> Vec3:
         """The current now (NED, m/s)."""
+        return self.value
+
+    def _value(self) -> Vec3:
         x = self._x
         m = self.mean
         return (m[0] + x[0], m[1] + x[1], m[2] + x[2])
@@ -88,4 +93,5 @@ class CurrentProcess:
                 a, b = factors
             x = self._x
             self._x = (a * x[0] + b * n[0], a * x[1] + b * n[1], a * x[2] + b * n[2])
-        return self.current()
+            self.value = self._value()
+        return self.value

@@ -234,6 +234,19 @@ def _step_source() -> str:
     return "\n".join(lines) + "\n"
 
 
+def _thrust_lag_source(n: int) -> str:
+    """Each thruster's thrust after a step of its first-order lag, T ← c + (T − c)·a, for n
+    thrusters written out (a generator over zip cost more than the arithmetic)."""
+    ts = ", ".join(f"t{i}" for i in range(n))
+    cs = ", ".join(f"c{i}" for i in range(n))
+    body = ", ".join(f"c{i} + (t{i} - c{i})*a" for i in range(n))
+    lines = ["def thrust_lag(t, c, a):"]
+    if n:
+        lines += [f"    {ts}, = t", f"    {cs}, = c"]
+    lines.append(f"    return ({body}{',' if n else ''})")
+    return "\n".join(lines) + "\n"
+
+
 class FastModel:
     """Compiled unrolled dynamics of one vehicle.
 
@@ -258,6 +271,17 @@ class FastModel:
             "derivative"
         ]  # type: ignore[assignment]
         self._step = namespace["step"]
+        #: the compiled RK4 step, ``raw_step(s, tau0, tau_cmd, cur, dt, lag_half, lag_full, k1)``:
+        #: :meth:`step` without its wrapper (the plant calls it at every physics step)
+        self.raw_step: Callable[..., tuple[State, State, Wrench]] = namespace["step"]  # type: ignore[assignment]
+        n = len(vehicle.thrusters.names)
+        lag_source = _thrust_lag_source(n)
+        exec(compile(lag_source, f"<hilbridge.fast.lag:{n}>", "exec"), namespace)
+        self.source += "\n" + lag_source
+        #: ``thrust_lag(thrust, command, a)`` → c + (T − c)·a per thruster (a tuple), unrolled
+        self.thrust_lag: Callable[
+            [tuple[float, ...], tuple[float, ...], float], tuple[float, ...]
+        ] = namespace["thrust_lag"]  # type: ignore[assignment]
         self.time_constant_s = vehicle.thrusters.time_constant_s
         self._allocation = [[float(c) for c in row] for row in vehicle.allocation()]
 

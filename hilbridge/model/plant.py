@@ -121,28 +121,20 @@ class Plant:
             dt_ns, dt_s, lag = self.dt_ns, self.dt_s, self._lag
         else:
             dt_s, lag = self._step_of(dt_ns)
-        cur = self._current.current()
+        current = self._current
+        cur = current.value
         off = self.current_offset
         if off[0] or off[1] or off[2]:  # a scenario's current step or gust
             cur = (cur[0] + off[0], cur[1] + off[1], cur[2] + off[2])
         # derivative_now() evaluated it at this very state, τ and current: reuse it
         known, k1 = self._derivative_now, None
-        if (
-            known is not None
-            and known[0] is self.state
-            and known[1] is self.tau
-            and known[2] == cur
-        ):
-            k1 = known[3]
-        self._derivative_now = None
-        nxt, deriv, tau_next = self.fast.step(
-            self.state,
-            self.tau,
-            self._tau_cmd,
-            cur,
-            dt_s,
-            lag,
-            k1,
+        if known is not None:
+            if known[0] is self.state and known[1] is self.tau and known[2] == cur:
+                k1 = known[3]
+            self._derivative_now = None
+        fast = self.fast
+        nxt, deriv, tau_next = fast.raw_step(
+            self.state, self.tau, self._tau_cmd, cur, dt_s, lag[0], lag[1], k1
         )
         if not math.isfinite(sum(nxt)):
             raise ModelError(f"the state diverged at t = {self.t_ns / NS_PER_S:.3f} s")
@@ -150,7 +142,7 @@ class Plant:
             deriv = _kicked(deriv, self._kick)
             self._kick = None
         contact = self.contact
-        if contact.active or not contact.far(nxt[0], nxt[1], nxt[2]):
+        if contact.contact or contact.proximity or not contact.far(nxt[0], nxt[1], nxt[2]):
             nxt, dnu = contact.apply(nxt, self._t_ns + dt_ns)
             if dnu is not None:
                 f = 1.0 / dt_s
@@ -163,11 +155,12 @@ class Plant:
                     dnu[5] * f,
                 )
         self.last_state, self.last_derivative = self.state, deriv
-        self.last_thrust, self.last_tau, self.last_current = self.thrust, self.tau, cur
-        a = lag[1]
-        self.thrust = tuple(c + (x - c) * a for x, c in zip(self.thrust, self.command, strict=True))
+        thrust = self.thrust
+        self.last_thrust, self.last_tau, self.last_current = thrust, self.tau, cur
+        self.thrust = fast.thrust_lag(thrust, self.command, lag[1])
         self.state, self.tau = nxt, tau_next
-        self._current.step(dt_s)
+        if current.enabled:  # a constant current has no step to take
+            current.step(dt_s)
         self.last_t_ns = self._t_ns
         self._t_ns += dt_ns
         self.k += 1
