@@ -255,7 +255,20 @@ class Recorder:
         """:meth:`write` of the JSON ``fmt % values`` (what
         :func:`hilbridge.log.deferred.writer` hands a producer of formatted messages, the
         truth and the pose at every physics step: one call instead of three)."""
-        self.write(channel_id, log_time_ns, (fmt % values).encode(), publish_time_ns)
+        sequence = self._sequences.get(channel_id)
+        if (
+            sequence is None
+            or self._closed
+            or type(log_time_ns) is not int
+            or not 0 <= log_time_ns < _U64
+            or publish_time_ns is not None
+        ):  # anything but the batch run's usual message: the general path and its checks
+            self.write(channel_id, log_time_ns, fmt % values, publish_time_ns)
+            return
+        data = (fmt % values).encode()
+        sequence = self._sequences[channel_id] = (sequence + 1) & _U32_MASK
+        self._writer.add_message(channel_id, log_time_ns, data, log_time_ns, sequence)
+        self._count += 1
 
     def _encode(self, channel_id: int, message: Any) -> bytes:
         """The bytes of a message that is not plain ``bytes`` or ``str`` (see :meth:`write`)."""

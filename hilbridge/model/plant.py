@@ -23,7 +23,7 @@ from hilbridge.model.boundaries import Boundaries
 from hilbridge.model.contact import ContactEvent, ContactModel
 from hilbridge.model.environment import CurrentProcess
 from hilbridge.model.fast import FastModel
-from hilbridge.model.truth import Truth, make_truth
+from hilbridge.model.truth import Truth
 from hilbridge.model.vehicle import Vehicle
 from hilbridge.seeding import stream
 from hilbridge.units import NS_PER_S
@@ -206,7 +206,8 @@ class Plant:
     def last_truth(self) -> Truth:
         """The truth at the start of the last step (t_k)."""
         s, d = self.last_state, self.last_derivative
-        return make_truth(
+        return _new(  # type: ignore[no-any-return]  (Truth(...) without its Python __new__)
+            Truth,
             (
                 self.last_t_ns,
                 s[:6],
@@ -215,8 +216,11 @@ class Plant:
                 self.last_thrust,
                 self.command,
                 self.last_current,
-            )
+            ),
         )
+
+
+_new = tuple.__new__
 
 
 def _kicked(deriv: tuple[float, ...], kick: tuple[float, ...]) -> tuple[float, ...]:

@@ -14,7 +14,7 @@ class Truth(NamedTuple):
 
     Immutable. A named tuple, not a frozen dataclass: one is made at every physics step that
     samples a sensor, and a frozen dataclass's ``__init__`` (one ``object.__setattr__`` per
-    field) cost several times :func:`make_truth`.
+    field) cost several times ``tuple.__new__(Truth, fields)``, which the plant calls.
     """
 
     t_ns: int
@@ -24,12 +24,3 @@ class Truth(NamedTuple):
     thrust: tuple[float, ...]
     thrust_command: tuple[float, ...]
     current_ned: tuple[float, float, float]
-
-
-def make_truth(fields: tuple[object, ...]) -> Truth:
-    """``Truth(*fields)`` without the named tuple's Python-level ``__new__``: the 7 fields in
-    their order, unchecked (the plant's hot path)."""
-    return _new(Truth, fields)  # type: ignore[no-any-return]
-
-
-_new = tuple.__new__
