@@ -29,6 +29,7 @@ from hilbridge.log.schemas import (
     foxglove_time,
 )
 from hilbridge.log.topics import EVENTS_TOPIC, POSE_TOPIC
+from hilbridge.log.truth_format import FORMATTERS
 
 __all__ = ["LogError", "Recorder", "RecorderError", "UnknownSchemaError"]
 
@@ -265,7 +266,8 @@ class Recorder:
         ):  # anything but the batch run's usual message: the general path and its checks
             self.write(channel_id, log_time_ns, fmt % values, publish_time_ns)
             return
-        data = (fmt % values).encode()
+        memo = FORMATTERS.get(fmt)
+        data = (fmt % values if memo is None else memo(values)).encode()
         sequence = self._sequences[channel_id] = (sequence + 1) & _U32_MASK
         self._writer.add_message(channel_id, log_time_ns, data, log_time_ns, sequence)
         self._count += 1

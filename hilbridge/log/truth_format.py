@@ -8,13 +8,24 @@ sensor error. Time ``t`` keeps its full repr (13+ digits at an hour of nanosecon
 from __future__ import annotations
 
 import json
+import struct
+from typing import Any
 
 #: significant digits of the logged state
 TRUTH_DIGITS = 12
 
 
 def truth_format(n_thrusters: int) -> str:
-    """The %-format of one ``hilbridge.TruthState``: t, then 6 + 6 + 6 + n + 6 + 3 numbers."""
+    """The %-format of one ``hilbridge.TruthState``: t, then 6 + 6 + 6 + n + 6 + 3 numbers.
+
+    Registers its :class:`TailMemo` in :data:`FORMATTERS`."""
+    fmt = _truth_format(n_thrusters)
+    if fmt not in FORMATTERS:
+        FORMATTERS[fmt] = TailMemo(fmt, 19, ',"thrust":').format
+    return fmt
+
+
+def _truth_format(n_thrusters: int) -> str:
 
     def arr(n: int) -> str:
         return "[" + ",".join([f"%.{TRUTH_DIGITS}g"] * n) + "]"
@@ -60,3 +71,40 @@ def pose_format(frame_id: str) -> str:
         + g
         + "}}}"
     )
+
+
+class TailMemo:
+    """``fmt % values`` for a format whose last values often repeat from one message to the
+    next: the truth's thrust, τ and current, constant while a command holds (the thrust reaches
+    its command to the last bit a few time constants after a step) and a third of its numbers.
+
+    The format is cut before ``cut`` (after the first ``n_head`` values); the tail's text is
+    kept with its values packed as doubles, so that only bit-equal values reuse it (0.0 and
+    -0.0 compare equal but print differently). The result is ``fmt % values`` exactly.
+    """
+
+    __slots__ = ("_head", "_key", "_n", "_pack", "_tail", "_text")
+
+    def __init__(self, fmt: str, n_head: int, cut: str) -> None:
+        at = fmt.index(cut)
+        self._head, self._tail, self._n = fmt[:at], fmt[at:], n_head
+        self._pack = struct.Struct(f"<{self._tail.count('%')}d").pack
+        self._key = b""
+        self._text = ""
+
+    def format(self, values: tuple[Any, ...]) -> str:
+        n = self._n
+        tail = values[n:]
+        try:
+            key = self._pack(*tail)
+        except struct.error:  # not numbers: the plain format says what is wrong
+            return (self._head + self._tail) % values
+        if key != self._key:
+            self._text = self._tail % tail
+            self._key = key
+        return self._head % values[:n] + self._text
+
+
+#: a format's faster formatter, ``f(values) == fmt % values`` (the writers of formatted
+#: messages look their format up here)
+FORMATTERS: dict[str, Any] = {}

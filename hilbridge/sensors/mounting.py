@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 
-from hilbridge.model.frames import rotation_zyx
+from hilbridge.model.frames import rotation_zyx, rotation_zyx_floats
 from hilbridge.model.truth import Truth
 
 Vec3 = tuple[float, float, float]
@@ -37,8 +37,10 @@ def mount_rotation(orientation_deg: Vec3) -> Mat3:
 
 
 def attitude(eta: tuple[float, ...]) -> Mat3:
-    """R(Θ): body → NED (Fossen 2011, eq. 2.18)."""
-    return _mat(rotation_zyx(eta[3], eta[4], eta[5]))
+    """R(Θ): body → NED (Fossen 2011, eq. 2.18), as plain floats: the same expressions as
+    :func:`~hilbridge.model.frames.rotation_zyx` without its numpy array (which cost several
+    microseconds a sample and gave the same floats back)."""
+    return rotation_zyx_floats(eta[3], eta[4], eta[5])
 
 
 def apply(m: Mat3, v: Vec3) -> Vec3:
