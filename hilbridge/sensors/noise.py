@@ -37,3 +37,10 @@ class Normals:
         del buffer[-n:]
         out.reverse()
         return out
+
+    def pair(self) -> tuple[float, float]:
+        """The next two numbers, in the stream's order (one call for the ADXL202's two axes)."""
+        buffer = self._buffer
+        if len(buffer) >= 2:
+            return buffer.pop(), buffer.pop()
+        return self(), self()
