@@ -1,14 +1,17 @@
 """The tick's work per phase, in-process, this checkout against another commit's, interleaved.
 
-    python benchmarks/bench_tick.py [--baseline DIR] [--seconds 20] [--rounds 3] [--profile]
+    python benchmarks/bench_tick.py [--baseline DIR] [--seconds 20] [--rounds 3] [--on-cpu]
+    python benchmarks/bench_tick.py --profile | --devices [--on-cpu]
 
 Each round runs, in a child process per side (``PYTHONPATH`` = that side's work tree), a
 fast-clock ``hilbridge run`` of the default bridge (every device on) for ``--seconds`` of model
-time with a client process on every port: it opens every serial pty and the topside pty and
-drains them, speaks slcan to the thruster controller (arms it, then setpoints at 20 Hz), and
-receives the MAVLink stream and the RF modem's topside UDP. The child times, with
-``perf_counter_ns``, each tick and each of its phases by wrapping the emulator's parts from
-outside (the same wrappers on both sides, so both pay the same for them):
+time with a client process on every port: it opens every sensor's and every modem's pty (and
+a pty topside) and drains them, speaks slcan to the thruster controller (arms it, then
+setpoints at 20 Hz), and receives the MAVLink stream and each UDP modem topside's (it says
+hello first: its peer is who speaks first). (Until the tick2 branch the client left the modems
+alone: their ptys had no client.) The child times, with ``perf_counter_ns``, each tick and
+each of its phases by wrapping the emulator's parts from outside (the same wrappers on both
+sides, so both pay the same for them):
 
 * input: the poll of every descriptor and every device's ``poll`` (what came in), the thrust
   command;
@@ -27,6 +30,13 @@ the figures are the tick's own work without the wait; a busy second core still m
 (compare the ratios, and rerun on a quiet machine for the absolute figures).
 
 ``--profile``: one cProfile'd child of this checkout instead, its top functions printed.
+``--devices``: one child of this checkout with each device's hooks (``poll``, ``on_reading``,
+``service``) timed apart, and each ``os.write`` by the kind of its descriptor: per hook its
+median, p99, max and how many ticks it took over 100 µs, and which hook was the largest part of
+the ticks whose devices phase was over its own p99 (where the tail comes from).
+``--on-cpu``: each child also reads its thread's CPU time around each tick and leaves out the
+ticks whose thread was off the processor for part of them (a loaded machine's preemption is
+not the tick's work); the count left out is printed as ``descheduled``.
 """
 
 from __future__ import annotations
@@ -57,11 +67,11 @@ CLIENT = textwrap.dedent("""
     bus = can.Bus(interface=th["interface"], channel=th["channel"], bitrate=th["bitrate"],
                   sleep_after_open=0)
     sel = selectors.DefaultSelector()
-    for d in ep.values():
-        for p in [d.get("path"), d.get("topside_path")]:
-            if d.get("kind") == "serial" and p:
-                sel.register(os.open(p, os.O_RDWR | os.O_NONBLOCK | os.O_NOCTTY),
-                             selectors.EVENT_READ)
+    ptys = [d["path"] for d in ep.values() if d.get("kind") in ("serial", "modem")]
+    ptys += [d["topside"]["path"] for d in ep.values()
+             if d.get("kind") == "modem" and d["topside"]["kind"] == "serial"]
+    for p in ptys:  # every sensor's pty, and each modem's (and a pty topside's)
+        sel.register(os.open(p, os.O_RDWR | os.O_NONBLOCK | os.O_NOCTTY), selectors.EVENT_READ)
     socks = []
     mav = ep["mavlink"]["url"]
     host, port = mav.split(":")[-2:]
@@ -71,12 +81,11 @@ CLIENT = textwrap.dedent("""
     sel.register(s.fileno(), selectors.EVENT_READ)
     socks.append(s)
     for d in ep.values():
-        url = d.get("topside") or ""
-        if isinstance(url, str) and url.startswith("udp:"):
-            h, p = url[4:].rsplit(":", 1)
+        top = d.get("topside") if d.get("kind") == "modem" else None
+        if top and top["kind"] == "udp":
             u = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
             u.setblocking(False)
-            u.sendto(b"hello", (h, int(p)))  # the topside's peer is whoever speaks first
+            u.sendto(b"hello", (top["host"], int(top["port"])))  # its peer: who speaks first
             sel.register(u.fileno(), selectors.EVENT_READ)
             socks.append(u)
     arm = db.get_message_by_name("THRUSTER_ARM")
@@ -120,7 +129,9 @@ def _free_udp_port() -> int:
         return int(s.getsockname()[1])
 
 
-def child(seconds: float, phases: bool, profile: bool) -> dict[str, object]:
+def child(
+    seconds: float, phases: bool, profile: bool, devices: bool = False, on_cpu: bool = False
+) -> dict[str, object]:
     """One fast-clock run in this process (whatever hilbridge PYTHONPATH gives): the figures."""
     from hilbridge import runner
     from hilbridge.runtime import emulator as emu_mod
@@ -149,7 +160,13 @@ def child(seconds: float, phases: bool, profile: bool) -> dict[str, object]:
     perf = time.perf_counter_ns
     spans: dict[str, list[int]] = {p: [] for p in (*PHASES, "total", "writes")}
     writes = [0]
+    descheduled = [0]
     acc = dict.fromkeys(PHASES, 0)
+    #: --devices: per tick, each device hook's time (ns), and each os.write's by descriptor
+    hook_acc: dict[str, int] = {}
+    hook_spans: dict[str, list[int]] = {}
+    write_ns: dict[str, list[int]] = {}
+    fd_kind: dict[int, str] = {}
     client: list[subprocess.Popen[str]] = []
 
     def timed(phase: str, fn):  # type: ignore[no-untyped-def]
@@ -179,7 +196,25 @@ def child(seconds: float, phases: bool, profile: bool) -> dict[str, object]:
         emu = made[-1]
         sched = emu.scheduler  # type: ignore[attr-defined]
         tick = sched.tick
-        if phases:
+        if devices:
+
+            def hook_timed(key: str, fn):  # type: ignore[no-untyped-def]
+                hook_acc[key] = 0
+                hook_spans[key] = []
+
+                def wrapper(*a, **kw):  # type: ignore[no-untyped-def]
+                    t = perf()
+                    try:
+                        return fn(*a, **kw)
+                    finally:
+                        hook_acc[key] += perf() - t
+
+                return wrapper
+
+            for dev in emu.devices:  # type: ignore[attr-defined]
+                for hook in ("poll", "on_reading", "service"):
+                    setattr(dev, hook, hook_timed(f"{dev.name}.{hook}", getattr(dev, hook)))
+        if phases or devices:
             if emu._poller is not None:  # type: ignore[attr-defined]
                 emu._poller.poll = timed("input", emu._poller.poll)  # type: ignore[attr-defined]
             for dev in emu.devices:  # type: ignore[attr-defined]
@@ -218,21 +253,46 @@ def child(seconds: float, phases: bool, profile: bool) -> dict[str, object]:
 
         def counted_write(fd: int, data: object) -> int:
             writes[0] += 1
-            return write(fd, data)  # type: ignore[arg-type]
+            if not devices:
+                return write(fd, data)  # type: ignore[arg-type]
+            kind = fd_kind.get(fd)
+            if kind is None:
+                import stat
+
+                mode = os.fstat(fd).st_mode
+                kind = fd_kind[fd] = "pipe" if stat.S_ISFIFO(mode) else "pty/other"
+                write_ns.setdefault(kind, [])
+            t = perf()
+            try:
+                return write(fd, data)  # type: ignore[arg-type]
+            finally:
+                write_ns[kind].append(perf() - t)
 
         os.write = counted_write  # pty, pipe writes: the system calls a tick makes
+
+        cpu = time.thread_time_ns
 
         def timed_tick(*a: object) -> None:
             for p in PHASES:
                 acc[p] = 0
             writes[0] = 0
+            for key in hook_acc:
+                hook_acc[key] = 0
+            if on_cpu:
+                c = cpu()
             t = perf()
             tick(*a)
-            spans["total"].append(perf() - t)
+            wall = perf() - t
+            if on_cpu and wall - (cpu() - c) > 10_000 + wall // 50:
+                descheduled[0] += 1  # the thread lost the processor: not the tick's work
+                return
+            spans["total"].append(wall)
             spans["writes"].append(writes[0])
-            if phases:
+            if phases or devices:
                 for p in PHASES:
                     spans[p].append(acc[p])
+            for key, v in hook_acc.items():
+                hook_spans[key].append(v)
 
         sched.tick = timed_tick
 
@@ -251,25 +311,53 @@ def child(seconds: float, phases: bool, profile: bool) -> dict[str, object]:
 
         prof = cProfile.Profile()
         prof.runcall(runner.run, opts, out, on_ready, out)
-        pstats.Stats(prof, stream=sys.stderr).sort_stats("tottime").print_stats(35)
+        pstats.Stats(prof, stream=sys.stderr).sort_stats(
+            os.environ.get("BENCH_SORT", "tottime")
+        ).print_stats(int(os.environ.get("BENCH_TOP", "35")))
     else:
         runner.run(opts, out, on_ready, out)
     ep_file.unlink()
     got = json.loads(client[0].communicate(timeout=30)[0].splitlines()[-1])
     skip = 200  # start-up
     res: dict[str, object] = {"client_bytes": got["bytes"], "ticks": len(spans["total"])}
+    if on_cpu:
+        res["descheduled"] = descheduled[0]
     for p, v in spans.items():
         if v and p != "writes":
             res[p] = (_quantile(v[skip:], 0.5), _quantile(v[skip:], 0.99))
     res["writes_per_tick"] = statistics.fmean(spans["writes"][skip:])
+    if devices:
+        res["hooks"] = _hook_report(spans["devices"][skip:], hook_spans, skip)
+        res["os_write"] = {
+            k: (len(v), _quantile(v, 0.5), _quantile(v, 0.99), max(v)) for k, v in write_ns.items()
+        }
     return res
 
 
-def run_side(code: Path, seconds: float, phases: bool) -> dict[str, object]:
+def _hook_report(
+    dev_phase: list[int], hook_spans: dict[str, list[int]], skip: int
+) -> dict[str, object]:
+    """Per hook: p50, p99, max (ns), ticks over 100 µs, and how many of the ticks whose
+    devices phase was over that phase's p99 it was the largest part of."""
+    tail = _quantile(dev_phase, 0.99)
+    spans = {k: v[skip:] for k, v in hook_spans.items()}
+    blame = dict.fromkeys(spans, 0)
+    for i, total in enumerate(dev_phase):
+        if total >= tail:
+            blame[max(spans, key=lambda k: spans[k][i])] += 1
+    return {
+        k: (_quantile(v, 0.5), _quantile(v, 0.99), max(v), sum(x > 100_000 for x in v), blame[k])
+        for k, v in spans.items()
+    }
+
+
+def run_side(code: Path, seconds: float, phases: bool, on_cpu: bool) -> dict[str, object]:
     env = {**os.environ, "PYTHONPATH": str(code)}
     cmd = [sys.executable, __file__, "--child", "--seconds", str(seconds)]
     if phases:
         cmd.append("--phases")
+    if on_cpu:
+        cmd.append("--on-cpu")
     out = subprocess.run(cmd, env=env, cwd=code, capture_output=True, text=True)
     if out.returncode != 0:
         sys.exit(f"child failed ({code}):\n{out.stderr[-3000:]}")
@@ -282,11 +370,30 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=20.0, help="model time per run")
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--profile", action="store_true")
+    ap.add_argument("--devices", action="store_true", help="each device hook timed apart")
+    ap.add_argument(
+        "--on-cpu",
+        action="store_true",
+        help="drop the ticks whose thread lost the processor (thread CPU time well under the "
+        "wall time: a loaded machine); two more system calls a tick, on both sides",
+    )
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--phases", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child or args.profile:
-        print(json.dumps(child(args.seconds, args.phases, args.profile)))
+        print(json.dumps(child(args.seconds, args.phases, args.profile, on_cpu=args.on_cpu)))
+        return
+    if args.devices:
+        got = child(args.seconds, False, False, devices=True, on_cpu=args.on_cpu)
+        print(f"{got['ticks']} ticks, {got.get('descheduled', 0)} descheduled left out")
+        print("per hook, µs: p50, p99, max, ticks over 100 µs, tail ticks it led")
+        for k, (p50, p99, mx, n, blamed) in got["hooks"].items():  # type: ignore[attr-defined]
+            print(f"  {k:28s}{p50 / 1e3:8.1f}{p99 / 1e3:8.1f}{mx / 1e3:9.1f}{n:7d}{blamed:6d}")
+        for k, (n, p50, p99, mx) in got["os_write"].items():  # type: ignore[attr-defined]
+            q = f"{p50 / 1e3:.1f} / {p99 / 1e3:.1f} / {mx / 1e3:.1f}"
+            print(f"  os.write {k:10s} {n} calls, p50 / p99 / max µs: {q}")
+        for p in (*PHASES, "total"):
+            print(f"  {p:10s}{got[p][0] / 1e3:8.1f}{got[p][1] / 1e3:8.1f}")  # type: ignore[index]
         return
     sides = {"this": REPO}
     if args.baseline:
@@ -294,8 +401,9 @@ def main() -> None:
     results: dict[str, list[dict[str, object]]] = {s: [] for s in sides}
     for r in range(args.rounds):
         for side, code in sides.items():
-            got = run_side(code, args.seconds, phases=False)
-            got.update({k: v for k, v in run_side(code, args.seconds, True).items() if k in PHASES})
+            got = run_side(code, args.seconds, False, args.on_cpu)
+            phased = run_side(code, args.seconds, True, args.on_cpu)
+            got.update({k: v for k, v in phased.items() if k in PHASES})
             results[side].append(got)
             print(f"round {r + 1} {side:8s}: {got}", flush=True)
     for side in sides:
