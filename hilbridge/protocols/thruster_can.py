@@ -55,6 +55,8 @@ _FAULT_SIGNALS: dict[str, ThrusterFault] = {
     "FaultNoResponse": ThrusterFault.NO_RESPONSE,
 }
 
+_FAULT_BITS = tuple((name, int(flag)) for name, flag in _FAULT_SIGNALS.items())
+
 
 def default_dbc_path() -> Path:
     """Absolute path of the shipped ``thrusters.dbc`` (what a client hands to cantools)."""
@@ -174,6 +176,8 @@ class ThrusterCanCodec:
         self._reports = {self._controller.frame_id: _Entry(self._controller, 0)} | {
             m.frame_id: _Entry(m, n) for n, m in self._statuses.items()
         }
+        #: message name → its signals' [min, max] (a status frame's clipping, looked up once)
+        self._signal_limits: dict[str, dict[str, tuple[float, float]]] = {}
         sp = self._setpoints[1]
         self.thrust_limits_n = _limits(sp.get_signal_by_name("Thrust"))
         lo, hi = _limits(sp.get_signal_by_name("SpeedLevel"))
@@ -290,8 +294,9 @@ class ThrusterCanCodec:
             "Temperature": status.temperature_c,
             "Counter": status.counter % COUNTER_MODULO,
         }
-        for name, flag in _FAULT_SIGNALS.items():
-            values[name] = 1 if status.faults & flag else 0
+        faults = int(status.faults)  # plain ints: Flag's & costs microseconds a signal
+        for name, bit in _FAULT_BITS:
+            values[name] = 1 if faults & bit else 0
         return self._frame(message, values)
 
     def encode_controller_status(self, status: ControllerStatus) -> can.Message:
@@ -322,13 +327,18 @@ class ThrusterCanCodec:
             timestamp=0.0,
         )
 
-    @classmethod
-    def _frame(cls, message: Message, values: dict[str, float]) -> can.Message:
-        clipped = {
-            name: _clip(value, _limits(message.get_signal_by_name(name)))
-            for name, value in values.items()
-        }
-        return cls._message(message, message.encode(clipped, scaling=True, strict=True))
+    def _frame(self, message: Message, values: dict[str, float]) -> can.Message:
+        limits = self._signal_limits.get(message.name)
+        if limits is None:  # the first frame of this message: its signals checked in full
+            limits = {name: _limits(message.get_signal_by_name(name)) for name in values}
+            clipped = {name: _clip(value, limits[name]) for name, value in values.items()}
+            data = message.encode(clipped, scaling=True, strict=True)
+            self._signal_limits[message.name] = limits
+            return self._message(message, data)
+        # the same signals every time, clipped to the ranges strict encoding checks: only
+        # the (costly, per-signal) check is skipped, never a value it would refuse
+        clipped = {name: _clip(value, limits[name]) for name, value in values.items()}
+        return self._message(message, message.encode(clipped, scaling=True, strict=False))
 
     # -- the other side (tests, tools, replay) --------------------------------------------
 

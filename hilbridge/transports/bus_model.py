@@ -164,14 +164,111 @@ def can_frame_bits(
         but no data field; DLC 9…15 mean 8 bytes in classic CAN.
     """
     code = len(data) if dlc is None else dlc
-    head = _stuffable_bits(arbitration_id, data, extended=extended, remote=remote, dlc=code)
-    crc = _bits(can_crc15(head), 15)
-    stuffable = head + crc
+    head, n = _stuffable_int(arbitration_id, data, extended=extended, remote=remote, dlc=code)
+    stuffable = (head << 15) | _crc15_int(head, n)
     return CanFrameBits(
-        unstuffed=len(stuffable) + _TRAILER_BITS,
-        stuff_bits=_count_stuff_bits(stuffable),
+        unstuffed=n + 15 + _TRAILER_BITS,
+        stuff_bits=_count_stuff_int(stuffable, n + 15),
         ifs=IFS_BITS if include_ifs else 0,
     )
+
+
+# The same bits, CRC and stuff count as _stuffable_bits, can_crc15 and _count_stuff_bits, a
+# byte at a time from tables instead of a bit at a time from lists: a status frame's timing
+# cost the thruster controller's tick some 30 µs (tests/transports/test_bus_model.py checks
+# both ways agree).
+
+
+def _stuffable_int(
+    arbitration_id: int, data: bytes, *, extended: bool, remote: bool, dlc: int
+) -> tuple[int, int]:
+    """:func:`_stuffable_bits` as an integer (SOF the most significant bit) and its length."""
+    n = _data_length(dlc, remote)
+    if len(data) < n:
+        raise ValueError(f"DLC {dlc} needs {n} data bytes, got {len(data)}")
+    rtr = 1 if remote else 0
+    if extended:
+        if not 0 <= arbitration_id <= _MAX_EXTENDED_ID:
+            raise ValueError(f"extended id must be < 2**29, got {arbitration_id:#x}")
+        # SOF 0, base id 11, SRR 1, IDE 1, id extension 18, RTR, r1 0, r0 0, DLC 4
+        v = ((arbitration_id >> 18) << 2 | 0b11) << 18 | (arbitration_id & 0x3FFFF)
+        v = (v << 3 | rtr << 2) << 4 | dlc
+        width = 1 + 11 + 2 + 18 + 3 + 4
+    else:
+        if not 0 <= arbitration_id <= _MAX_STANDARD_ID:
+            raise ValueError(f"standard id must be < 2**11, got {arbitration_id:#x}")
+        v = (arbitration_id << 3 | rtr << 2) << 4 | dlc  # SOF 0, id, RTR, IDE 0, r0 0, DLC
+        width = 1 + 11 + 3 + 4
+    if n:
+        v = v << (8 * n) | int.from_bytes(data[:n], "big")
+    return v, width + 8 * n
+
+
+def _crc15_table() -> list[int]:
+    table = []
+    for i in range(256):
+        r = i << 7
+        for _ in range(8):
+            r = (r << 1) ^ CAN_CRC15_POLY if r & 0x4000 else r << 1
+            r &= 0x7FFF
+        table.append(r)
+    return table
+
+
+_CRC15_TABLE: Final = _crc15_table()
+
+
+def _crc15_int(bits: int, n: int) -> int:
+    """:func:`can_crc15` of the ``n``-bit sequence ``bits`` (the first bit most significant):
+    the leading ``n % 8`` bits one at a time, then whole bytes from the table."""
+    crc = 0
+    lead = n % 8
+    for i in range(lead - 1, -1, -1):
+        nxt = ((bits >> (n - lead + i)) & 1) ^ ((crc >> 14) & 1)
+        crc = (crc << 1) & 0x7FFF
+        if nxt:
+            crc ^= CAN_CRC15_POLY
+    table = _CRC15_TABLE
+    for byte in (bits & ((1 << (n - lead)) - 1)).to_bytes((n - lead) // 8, "big"):
+        crc = ((crc << 8) & 0x7FFF) ^ table[((crc >> 7) ^ byte) & 0xFF]
+    return crc
+
+
+def _stuff_step(state: int, value: int, width: int) -> tuple[int, int]:
+    """Stuff bits in ``width`` bits of ``value`` (most significant first) from ``state``
+    (run value × 8 + run length; 16 before the first bit), and the state after."""
+    run_value, run = (-1, 0) if state == 16 else divmod(state, 8)
+    stuffed = 0
+    for i in range(width - 1, -1, -1):
+        bit = (value >> i) & 1
+        if bit == run_value:
+            run += 1
+        else:
+            run_value, run = bit, 1
+        if run == 5:
+            stuffed += 1
+            run_value, run = 1 - bit, 1
+    return stuffed, run_value * 8 + run
+
+
+#: (state << 8 | byte) → stuff bits << 5 | the state after (_stuff_step of 8 bits)
+_STUFF_TABLE: Final = [
+    (lambda st: st[0] << 5 | st[1])(_stuff_step(state, byte, 8))
+    for state in range(17)
+    for byte in range(256)
+]
+
+
+def _count_stuff_int(bits: int, n: int) -> int:
+    """:func:`_count_stuff_bits` of the ``n``-bit sequence ``bits``."""
+    lead = n % 8
+    stuffed, state = _stuff_step(16, bits >> (n - lead), lead)
+    table = _STUFF_TABLE
+    for byte in (bits & ((1 << (n - lead)) - 1)).to_bytes((n - lead) // 8, "big"):
+        got = table[state << 8 | byte]
+        stuffed += got >> 5
+        state = got & 31
+    return stuffed
 
 
 def can_worst_case_bits(

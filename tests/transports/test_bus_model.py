@@ -170,3 +170,29 @@ def test_fault_profile_from_toml_names_the_key() -> None:
         build(FaultProfile, {"drop_probability": 1.5}, "b.toml", "can.faults")
     with pytest.raises(ProfileError, match="jitter"):
         build(FaultProfile, {"jitter": "pink"}, "b.toml", "can.faults")
+
+
+@given(
+    extended=st.booleans(),
+    remote=st.booleans(),
+    dlc=st.integers(0, 15),
+    ident=st.integers(0, 2**29 - 1),
+    data=st.binary(min_size=8, max_size=8),
+    runs=st.booleans(),
+)
+def test_table_driven_bit_count_agrees_with_the_bit_lists(
+    extended: bool, remote: bool, dlc: int, ident: int, data: bytes, runs: bool
+) -> None:
+    """can_frame_bits counts a byte at a time from tables; the bit-by-bit reference (the
+    standard's procedure written out: _stuffable_bits, can_crc15, the run count) agrees."""
+    from hilbridge.transports.bus_model import _count_stuff_bits
+
+    if not extended:
+        ident &= 0x7FF
+    if runs:  # long runs of equal bits: where stuffing happens
+        data = bytes(0xFF if b & 1 else 0x00 for b in data)
+    head = _stuffable_bits(ident, data, extended=extended, remote=remote, dlc=dlc)
+    crc = [(can_crc15(head) >> (14 - i)) & 1 for i in range(15)]
+    got = can_frame_bits(ident, data, extended=extended, remote=remote, dlc=dlc)
+    assert got.unstuffed == len(head) + 15 + 10
+    assert got.stuff_bits == _count_stuff_bits(head + crc)
