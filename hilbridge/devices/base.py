@@ -11,7 +11,8 @@ device writes only its hooks):
     and logs it as it crossed the bus, yielding what it decoded; a :class:`Rejected` item is
     counted and logged (:meth:`Device.rejected`: at most a few events per second, the counts
     keep the tally), anything else goes to :meth:`Device.handle`; then
-    :meth:`Device.after_input` (a watchdog, say);
+    :meth:`Device.after_input` (a watchdog, say); a device that names its input descriptors
+    (:meth:`Device.input_fds`) is polled only on ticks when they had events;
   - :meth:`Device.on_reading` — for each new reading of a sensor the device lists in
     :attr:`Device.sensors` (the plant has stepped; ``ctx.truth()`` is the tick's truth);
   - :meth:`Device.service` — the template: :meth:`Device.emit` (the device's own output), then
@@ -230,6 +231,15 @@ class Device(ABC):
     @abstractmethod
     def endpoint(self) -> Endpoint:
         """How a client connects (an entry of ``endpoints.json``)."""
+
+    def input_fds(self) -> tuple[int, ...] | None:
+        """The descriptors on the run's poller that carry all of this device's input, or None
+        (the default): poll it every tick. Given them, the emulator calls :meth:`poll` only
+        on a tick where one of them had an event at the tick's one ``poll(2)``, or had one
+        at the tick before (a pty's hang-up that ended: a client came, which a read without
+        input notes) — :meth:`after_input` then runs only on those ticks too. ``()``: a
+        device that takes no input at all."""
+        return None
 
     def fault_line(self) -> FaultLine | None:
         """The line a scenario's ``bus.latency|jitter|loss`` acts on (None: it has none)."""

@@ -73,6 +73,9 @@ class CameraDevice(Device):
     def endpoint(self) -> CameraEndpoint:
         return self._endpoint
 
+    def input_fds(self) -> tuple[int, ...]:
+        return ()  # the camera takes no input on the tick (its clients talk to its worker)
+
     def counters(self) -> dict[str, int]:
         """Poses offered, not taken by a busy worker, frame deadlines the loop missed, and the
         worker's latest whole-number counters (frames rendered, dropped as not ready in

@@ -212,6 +212,10 @@ class MavlinkEndpoint(Device):
             self.link.exposure() or "",
         )
 
+    def input_fds(self) -> tuple[int, ...] | None:
+        """A UDP link's socket, when the poller serves it (a stream link: every tick)."""
+        return self.link.input_fds()
+
     def fault_line(self) -> FaultLine | None:
         return self
 

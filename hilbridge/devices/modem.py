@@ -138,6 +138,13 @@ class ModemDevice(Device):
             self._next_check_ns = t_ns + LINK_CHECK_NS
             self._path("", t_ns)
 
+    def input_fds(self) -> tuple[int, ...] | None:
+        """Both ends (a pty and a pty or UDP socket), when the poller serves them."""
+        port, top = self.port, self.topside
+        if port.poller is None or top.poller is None:
+            return None
+        return port.fileno(), top.fileno()
+
     def fault_line(self) -> FaultLine | None:
         return self.port
 

@@ -128,6 +128,11 @@ class SerialSensorDevice(Device):
     def receive(self, t_ns: int) -> Iterable[Any]:
         return self.read_line(self.port, self.parser, self._rx, t_ns)
 
+    def input_fds(self) -> tuple[int, ...] | None:
+        """The pty (its input, its client's coming and going), when the poller serves it."""
+        port = self.port
+        return (port.fileno(),) if port.poller is not None else None
+
     def rejected(self, item: Rejected, t_ns: int) -> None:
         if item.kind is ErrorKind.UNEXPECTED_INPUT:  # its detail says it all
             self.bad_input(t_ns, str(item.kind), item.detail)

@@ -170,6 +170,9 @@ class CanThrusterController(_ControllerBase):
         )
         #: the client's channel as last logged (a python-can bus is open from the start)
         self._channel_open = transport.is_open
+        #: whether a poll would find nothing (an slcan pty without input, no frame delayed
+        #: by faults); None for a bus that cannot tell (python-can's: every tick is read)
+        self._idle_input = getattr(transport, "idle_input", None)
 
     def _log_raw(self, direction: str, data: bytes, t_ns: int) -> None:
         channel = self._raw.get(direction)
@@ -202,6 +205,14 @@ class CanThrusterController(_ControllerBase):
         }
 
     # --- the Device hooks ------------------------------------------------------------------
+
+    def poll(self, t_ns: int) -> None:
+        idle = self._idle_input
+        if idle is not None and idle():  # most ticks: no frame, no line, only the watchdog
+            if not self.closed:
+                self.after_input(t_ns)
+            return
+        super().poll(t_ns)
 
     def receive(self, t_ns: int) -> Iterator[Any]:
         tr = self.transport

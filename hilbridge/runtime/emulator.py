@@ -70,6 +70,12 @@ class Emulator:
         self.clock = clock
         self.thrust_source = thrust_source
         self._ticks_ch = recorder.channel(TICKS_TOPIC, TICKS_SCHEMA_NAME)
+        # input: a device that names its descriptors (Device.input_fds) is polled only on a
+        # tick when one of them had an event, or had one the tick before; the first tick
+        # polls every device (as if everything had had an event before it)
+        self._inputs = [(dev, dev.input_fds() is not None) for dev in self.devices]
+        self._always_polled = [dev for dev, watch in self._inputs if not watch]
+        self._last_events: dict[int, int] | None = None
         self._subscribers: dict[str, list[Device]] = {}
         for dev in self.devices:
             for sensor in dev.sensors:
@@ -100,11 +106,23 @@ class Emulator:
         faults = self.faults
         if faults is not None and faults.next_edge_ns <= t_ns:
             self._fault_edges(t_ns)
-        if self._poller is not None:
-            self._poller.poll()
         devices = self.devices
-        for dev in devices:
-            dev.poll(t_ns)
+        poller = self._poller
+        if poller is not None:
+            poller.poll()
+            events, last = poller.events, self._last_events
+            self._last_events = events
+        if poller is None or last is None:
+            for dev in devices:
+                dev.poll(t_ns)
+        elif events or last:
+            ready = events.keys() | last.keys() if last else events.keys()
+            for dev, watch in self._inputs:  # in device order
+                if not watch or any(fd in ready for fd in dev.input_fds() or ()):
+                    dev.poll(t_ns)
+        else:  # no descriptor had anything to say, now or a tick ago: most ticks
+            for dev in self._always_polled:
+                dev.poll(t_ns)
         step = self.step
         if self.thrust_source is not None:
             step.command(self.thrust_source.command(t_ns))

@@ -617,6 +617,14 @@ class MavlinkLink:
         """What to select() on for input (a waiting TCP client shows on the listening socket)."""
         return self.io.fileno()
 
+    def input_fds(self) -> tuple[int, ...] | None:
+        """The descriptor that carries all input, when the run's poller serves it: a UDP
+        link's socket (None for a stream link, whose reads also keep its connection)."""
+        io = self.io
+        if isinstance(io, _DatagramIO) and io.udp.poller is not None:
+            return (io.udp.fileno(),)
+        return None
+
     def close(self) -> None:
         if not self.closed:
             self.closed = True

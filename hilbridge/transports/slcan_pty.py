@@ -85,6 +85,11 @@ class SlcanPtyTransport:
         self.port.read_probe()
         return self.port.connected
 
+    def idle_input(self) -> bool:
+        """Whether :meth:`poll` would read nothing and change nothing now: the tick's poll
+        saw no event on the pty and a client is there (:meth:`PtyPort.idle_input`)."""
+        return self.port.idle_input()
+
     def poll(self, t_ns: int, max_frames: int = 256) -> list[can.Message]:
         data = self.port.read(t_ns)
         if not data:

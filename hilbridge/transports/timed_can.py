@@ -113,6 +113,14 @@ class TimedCanTransport:
         self._tx.append((deliver, msg))
         return True
 
+    def idle_input(self) -> bool:
+        """Whether :meth:`poll` would return nothing and change nothing now (False if the
+        bus below cannot tell)."""
+        if self._rx:
+            return False
+        idle = getattr(self.inner, "idle_input", None)
+        return idle is not None and bool(idle())
+
     def poll(self, t_ns: int, max_frames: int = 256) -> list[can.Message]:
         for msg in self.inner.poll(t_ns, max_frames):
             delay = self._fault("rx", self.rx_faults, t_ns, msg)
