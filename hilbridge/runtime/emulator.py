@@ -32,8 +32,16 @@ from hilbridge.scenarios.profile import Fault
 from hilbridge.transports.poller import Poller
 from hilbridge.units import NS_PER_S
 
-#: hand the log to the recorder process every this many ticks
+#: hand the log to the recorder process every this many ticks …
 PUMP_EVERY_TICKS = 5
+#: … on a tick whose work so far is under this many times the usual tick's (the last
+#: second's median; the pump waits for a lighter tick, for at most PUMP_MAX_TICKS): a heavy
+#: tick (two MAVLink messages, a CAN status frame) does not carry the batch's marshal and
+#: pipe write too. The records and their order are the same; only the batches differ.
+PUMP_BUSY_FACTOR = 1.5
+PUMP_MAX_TICKS = 20
+#: the work under which a tick always pumps (the first second has no median yet)
+PUMP_BUSY_FLOOR_NS = 60_000
 
 FaultEdge = Callable[[str, int, Fault], None]
 
@@ -93,6 +101,8 @@ class Emulator:
                 on_overrun=self._on_overrun,
             )
         self._perf = time.perf_counter_ns
+        self._since_pump = 0
+        self._pump_busy_ns = PUMP_BUSY_FLOOR_NS
         self._record_phases = self.scheduler.stats.record_phases
         self.last_summary: TickSummary | None = None
         #: called after each second's summary: (t_ns, summary, missed ticks so far)
@@ -141,11 +151,14 @@ class Emulator:
             dev.service(t_ns)
         t4 = perf()
         # one pipe write per few ticks: each write wakes the recorder process (~8 µs)
-        if self.plant.k % PUMP_EVERY_TICKS == 0:
+        since = self._since_pump + 1
+        if since >= PUMP_EVERY_TICKS and (t4 - t0 < self._pump_busy_ns or since >= PUMP_MAX_TICKS):
             self.recorder.pump()
+            since = 0
             t5 = perf()
         else:
             t5 = t4
+        self._since_pump = since
         self._record_phases(t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4)
 
     def _fault_edges(self, t_ns: int) -> None:
@@ -172,6 +185,7 @@ class Emulator:
         msg["recorder_backlog_bytes"] = self.recorder.backlog
         self.recorder.write(self._ticks_ch, t_ns, msg, self.clock.wall_ns())
         self.last_summary = summary
+        self._pump_busy_ns = max(PUMP_BUSY_FLOOR_NS, round(PUMP_BUSY_FACTOR * summary.work_p50_ns))
         for hook in self.second_hooks:
             hook(t_ns, summary, self.scheduler.missed)
 
