@@ -69,7 +69,12 @@ def jsonable(value: Any) -> Any:
     if isinstance(value, list | tuple):
         return [jsonable(v) for v in value]
     if isinstance(value, dict):
-        return {k: jsonable(v) for k, v in value.items()}
+        # a message's fields are mostly plain numbers: those pass as they are, without a
+        # call each (v - v is 0.0 for a finite float, NaN for NaN and ±inf)
+        return {
+            k: v if (t := type(v)) is int or (t is float and v - v == 0.0) else jsonable(v)
+            for k, v in value.items()
+        }
     return value
 
 
@@ -159,6 +164,13 @@ class MavlinkEndpoint(Device):
             self.count("readings_ignored")
 
     def emit(self, t_ns: int) -> None:
+        if (
+            t_ns < self.schedule.next_due_ns
+            and not self._backlog
+            and not self._requested
+            and not self._delayed
+        ):
+            return  # most ticks: nothing due, nothing waiting
         # Messages whose deadlines fall in the same tick (every stream is due at t = 0, 1 s, …)
         # leave over the next ticks, a few per tick, so no tick encodes ten of them; their
         # deadlines are kept, so each stream's mean rate is exact.

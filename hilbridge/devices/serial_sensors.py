@@ -116,6 +116,11 @@ class SerialSensorDevice(Device):
         self.log_bytes(self._tx, t_ns, data, wire)
         self.count("replies_out")
 
+    def service(self, t_ns: int) -> None:
+        # its output is what on_reading queued (no emit of its own): most ticks, nothing
+        if not self.port.idle_output:
+            super().service(t_ns)
+
     # --- input -------------------------------------------------------------------------
 
     def poll(self, t_ns: int) -> None:

@@ -362,6 +362,11 @@ class PtyPort:
     def pending_replies(self) -> int:
         return len(self._replies)
 
+    @property
+    def idle_output(self) -> bool:
+        """Nothing queued and no answer waiting: :meth:`service` would do nothing."""
+        return not self._queue and not self._replies
+
     def service(self, t_ns: int) -> int:
         """Release the bytes whose last bit has left the line by ``t_ns``; returns how many.
         Then put waiting answers into the gap before the device's next output."""
