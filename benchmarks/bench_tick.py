@@ -328,6 +328,11 @@ def child(
     res["writes_per_tick"] = statistics.fmean(spans["writes"][skip:])
     if devices:
         res["hooks"] = _hook_report(spans["devices"][skip:], hook_spans, skip)
+        # the ticks over the total's p99: what their work was made of, on average
+        total = spans["total"][skip:]
+        tail = [i for i, v in enumerate(total) if v >= _quantile(total, 0.99)]
+        parts = {p: spans[p][skip:] for p in PHASES} | {k: v[skip:] for k, v in hook_spans.items()}
+        res["tail"] = {k: statistics.fmean(v[i] for i in tail) for k, v in parts.items()}
         res["os_write"] = {
             k: (len(v), _quantile(v, 0.5), _quantile(v, 0.99), max(v)) for k, v in write_ns.items()
         }
@@ -394,6 +399,11 @@ def main() -> None:
             print(f"  os.write {k:10s} {n} calls, p50 / p99 / max µs: {q}")
         for p in (*PHASES, "total"):
             print(f"  {p:10s}{got[p][0] / 1e3:8.1f}{got[p][1] / 1e3:8.1f}")  # type: ignore[index]
+        tail = got["tail"]  # type: ignore[index]
+        print("the ticks over the total's p99, on average, µs:")
+        print("  " + ", ".join(f"{p} {tail[p] / 1e3:.0f}" for p in PHASES))  # type: ignore[index]
+        hooks = sorted((v, k) for k, v in tail.items() if k not in PHASES)  # type: ignore[attr-defined]
+        print("  " + ", ".join(f"{k} {v / 1e3:.0f}" for v, k in hooks[::-1][:8]))
         return
     sides = {"this": REPO}
     if args.baseline:

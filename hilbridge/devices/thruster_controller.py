@@ -107,21 +107,17 @@ class _ControllerBase(Device):
         return ThrusterFault(int(hit[1].value or 0) & 0x3F) if hit else ThrusterFault.NONE
 
     def _statuses(self) -> list[ThrusterStatus]:
+        # made on the tick a report round falls due (with MAVLink's 10 Hz messages): the
+        # supply voltage once, the scenario's faults looked up only while one is in force
+        current, rpm, counter, faults = self._current, self._rpm, self._counter, self.logic.faults
+        voltage = SUPPLY_V - SUPPLY_OHM * sum(abs(a) for a in current)
+        active = self.ctx.active_faults() is not None
         out = []
         for i in range(self.logic.n):
-            amps = abs(self._current[i])
-
-            out.append(
-                ThrusterStatus(
-                    thruster=i + 1,
-                    rpm=self._rpm[i],
-                    current_a=amps,
-                    voltage_v=SUPPLY_V - SUPPLY_OHM * sum(abs(a) for a in self._current),
-                    temperature_c=WATER_C + KELVIN_PER_A * amps,
-                    faults=self.logic.faults[i] | self._extra_faults(i),
-                    counter=self._counter,
-                )
-            )
+            amps = abs(current[i])
+            f = faults[i] | self._extra_faults(i) if active else faults[i]
+            temperature = WATER_C + KELVIN_PER_A * amps
+            out.append(ThrusterStatus(i + 1, rpm[i], amps, voltage, temperature, f, counter))
         return out
 
     def _status_due(self, t_ns: int) -> bool:

@@ -9,6 +9,7 @@ its standard output word; Honeywell HMR3000 User's Guide). hilbridge's own sente
 from __future__ import annotations
 
 from functools import reduce
+from operator import xor
 
 from hilbridge.protocols.errors import ErrorKind, Rejected
 from hilbridge.protocols.fields import parse_hex
@@ -20,7 +21,7 @@ MAX_LINE = 120
 
 def checksum(body: bytes) -> int:
     """XOR of the bytes (those between ``$`` and ``*``)."""
-    return reduce(lambda a, b: a ^ b, body, 0)
+    return reduce(xor, body, 0)  # operator.xor: no Python frame per byte, as a lambda has
 
 
 def frame(body: str, start: str = "$") -> bytes:

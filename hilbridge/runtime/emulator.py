@@ -39,7 +39,7 @@ PUMP_EVERY_TICKS = 5
 #: tick (two MAVLink messages, a CAN status frame) does not carry the batch's marshal and
 #: pipe write too. The records and their order are the same; only the batches differ.
 PUMP_BUSY_FACTOR = 1.5
-PUMP_MAX_TICKS = 20
+PUMP_MAX_TICKS = 10
 #: the work under which a tick always pumps (the first second has no median yet)
 PUMP_BUSY_FLOOR_NS = 60_000
 

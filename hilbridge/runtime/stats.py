@@ -113,10 +113,14 @@ class TickStats:
         if overrun:
             self._overruns += 1
 
-    def record_phases(self, *work_ns: int) -> None:
+    def record_phases(self, a: int, b: int, c: int, d: int, e: int) -> None:
         """The work of each phase of the tick just run (ns, in :data:`PHASES` order)."""
-        for lst, w in zip(self.phases, work_ns, strict=True):
-            lst.append(w)
+        p = self.phases
+        p[0].append(a)
+        p[1].append(b)
+        p[2].append(c)
+        p[3].append(d)
+        p[4].append(e)
 
     def last_phases(self) -> tuple[int, ...]:
         """The phases' work of the last tick recorded (empty if none)."""

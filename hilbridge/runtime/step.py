@@ -20,7 +20,7 @@ log time (a batch run has no wall time worth logging).
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from hilbridge.devices.base import Sink
 from hilbridge.events import log_contact_events
@@ -39,10 +39,10 @@ from hilbridge.sensors.suite import SensorSuite
 from hilbridge.units import NS_PER_S
 
 
-@dataclass(frozen=True, slots=True)
-class Delivery:
+class Delivery(NamedTuple):
     """A reading for the devices that subscribe to its sensor (``repeat`` times: a scenario's
-    ``sensor.wrong_rate`` above 1 makes a sensor talk too fast)."""
+    ``sensor.wrong_rate`` above 1 makes a sensor talk too fast). A named tuple: made on the
+    tick for every reading a device takes, at a third of a frozen dataclass's cost."""
 
     name: str
     reading: Reading
@@ -145,7 +145,7 @@ class PhysicsStep:
         """The second half: what the step from ``t_ns`` did, logged (contacts, truth, pose),
         and the sensors due sampled; the readings the devices asked for."""
         plant = self.plant
-        wall = self.wall()
+        wall = None if self._wall is None else self._wall()
         if plant.contact.events:  # a contact or proximity episode started or ended
             log_contact_events(self.recorder, plant.contact, wall)
         k = plant.k - 1
