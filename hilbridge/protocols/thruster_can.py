@@ -55,6 +55,9 @@ _FAULT_SIGNALS: dict[str, ThrusterFault] = {
     "FaultNoResponse": ThrusterFault.NO_RESPONSE,
 }
 
+#: decoded frames remembered (ThrusterCanCodec._lookup), forgotten all at once when full
+_DECODED_MAX = 1024
+
 _FAULT_BITS = tuple((name, int(flag)) for name, flag in _FAULT_SIGNALS.items())
 
 
@@ -176,6 +179,9 @@ class ThrusterCanCodec:
         self._reports = {self._controller.frame_id: _Entry(self._controller, 0)} | {
             m.frame_id: _Entry(m, n) for n, m in self._statuses.items()
         }
+        #: (id, data) → the signals cantools decoded from them: a steady setpoint, or a
+        #: status that has not changed, is decoded once (copies are handed out)
+        self._decoded: dict[tuple[int, bytes], dict[str, Any]] = {}
         #: message name → its signals' [min, max] (a status frame's clipping, looked up once)
         self._signal_limits: dict[str, dict[str, tuple[float, float]]] = {}
         sp = self._setpoints[1]
@@ -211,10 +217,17 @@ class ThrusterCanCodec:
             return error(
                 ErrorKind.WRONG_DLC, f"{message.name} has DLC {message.length}, got {msg.dlc}"
             )
-        values = message.decode(data, decode_choices=False, scaling=True)
-        if not isinstance(values, dict):
-            raise TypeError("cantools returned a multiplexed container")
-        return entry, values
+        key = (ident, data)  # the checks above passed: the id names the message
+        values = self._decoded.get(key)
+        if values is None:
+            got = message.decode(data, decode_choices=False, scaling=True)
+            if not isinstance(got, dict):
+                raise TypeError("cantools returned a multiplexed container")
+            values = got
+            if len(self._decoded) >= _DECODED_MAX:
+                self._decoded.clear()
+            self._decoded[key] = values
+        return entry, dict(values)
 
     # -- controller receive side ---------------------------------------------------------
 

@@ -24,6 +24,9 @@ from hilbridge.transports.can import CanTransport
 
 FaultHook = Callable[[str, FaultDecision, can.Message], None]
 
+#: frame times remembered (a steady status repeats its bytes), forgotten all at once when full
+_FRAME_NS_MAX = 1024
+
 
 class TimedCanTransport:
     def __init__(
@@ -43,6 +46,8 @@ class TimedCanTransport:
         self._last_rx_ns = 0
         self.on_fault: FaultHook | None = None
         self.dropped = 0
+        #: (id, data, extended, remote, dlc) → the frame's time on the bus (ns), remembered
+        self._frame_ns: dict[tuple[int, bytes, bool, bool, int], int] = {}
 
     @property
     def on_raw(self) -> Any:
@@ -95,15 +100,17 @@ class TimedCanTransport:
             self.inner.send(msg, t_ns)  # the adapter counts what it could not deliver
             return False
         start = max(t_ns, self._bus_free_ns)
-
-        done = start + can_frame_time_ns(
-            self.bitrate,
-            msg.arbitration_id,
-            bytes(msg.data),
-            extended=msg.is_extended_id,
-            remote=msg.is_remote_frame,
-            dlc=msg.dlc,
-        )
+        data = bytes(msg.data)
+        key = (msg.arbitration_id, data, msg.is_extended_id, msg.is_remote_frame, msg.dlc)
+        bit_time = self._frame_ns.get(key)
+        if bit_time is None:  # a frame not seen before (a status that changed): counted
+            bit_time = can_frame_time_ns(
+                self.bitrate, key[0], key[1], extended=key[2], remote=key[3], dlc=key[4]
+            )
+            if len(self._frame_ns) >= _FRAME_NS_MAX:
+                self._frame_ns.clear()
+            self._frame_ns[key] = bit_time
+        done = start + bit_time
         self._bus_free_ns = done
         delay = self._fault("tx", self.tx_faults, t_ns, msg)
         if delay is None:

@@ -266,3 +266,23 @@ def test_random_setpoint_bytes(n: int, data: bytes) -> None:
         assert result.kind is ErrorKind.BAD_VALUE and data[0] & 0x03 > 1
     else:
         assert isinstance(result, SetpointCommand) and math.isfinite(result.thrust_n)
+
+
+def test_a_frame_decoded_again_gives_the_same_signals_in_a_dict_of_its_own() -> None:
+    """The codec remembers what it decoded (a steady setpoint repeats its bytes): the same
+    frame gives the same signals as cantools does, each time in a fresh dict, and a frame
+    whose bytes changed is decoded anew."""
+    codec = ThrusterCanCodec()
+    db = load_db()
+    sp = SetpointCommand(1, SetpointMode.THRUST, 12.5, 0, 3)
+    msg = codec.encode_setpoint(sp)
+    first = codec.read(msg)
+    first_signals = dict(first.signals or {})
+    assert first_signals == db.decode_message(msg.arbitration_id, bytes(msg.data), False)
+    assert isinstance(first.signals, dict)
+    first.signals["Thrust"] = -99.0  # a caller that changes its copy changes nothing else
+    again = codec.read(msg)
+    assert again.signals == first_signals and again.command == first.command
+    other = codec.read(codec.encode_setpoint(SetpointCommand(1, SetpointMode.THRUST, -3.0, 0, 4)))
+    assert isinstance(other.command, SetpointCommand) and other.command.thrust_n == -3.0
+    assert other.signals is not None and other.signals["Counter"] == 4
