@@ -116,6 +116,11 @@ class SerialSensorDevice(Device):
         self.log_bytes(self._tx, t_ns, data, wire)
         self.count("replies_out")
 
+    def service(self, t_ns: int) -> None:
+        # its output is what on_reading queued (no emit of its own): most ticks, nothing
+        if not self.port.idle_output:
+            super().service(t_ns)
+
     # --- input -------------------------------------------------------------------------
 
     def poll(self, t_ns: int) -> None:
@@ -127,6 +132,11 @@ class SerialSensorDevice(Device):
 
     def receive(self, t_ns: int) -> Iterable[Any]:
         return self.read_line(self.port, self.parser, self._rx, t_ns)
+
+    def input_fds(self) -> tuple[int, ...] | None:
+        """The pty (its input, its client's coming and going), when the poller serves it."""
+        port = self.port
+        return (port.fileno(),) if port.poller is not None else None
 
     def rejected(self, item: Rejected, t_ns: int) -> None:
         if item.kind is ErrorKind.UNEXPECTED_INPUT:  # its detail says it all

@@ -107,21 +107,17 @@ class _ControllerBase(Device):
         return ThrusterFault(int(hit[1].value or 0) & 0x3F) if hit else ThrusterFault.NONE
 
     def _statuses(self) -> list[ThrusterStatus]:
+        # made on the tick a report round falls due (with MAVLink's 10 Hz messages): the
+        # supply voltage once, the scenario's faults looked up only while one is in force
+        current, rpm, counter, faults = self._current, self._rpm, self._counter, self.logic.faults
+        voltage = SUPPLY_V - SUPPLY_OHM * sum(abs(a) for a in current)
+        active = self.ctx.active_faults() is not None
         out = []
         for i in range(self.logic.n):
-            amps = abs(self._current[i])
-
-            out.append(
-                ThrusterStatus(
-                    thruster=i + 1,
-                    rpm=self._rpm[i],
-                    current_a=amps,
-                    voltage_v=SUPPLY_V - SUPPLY_OHM * sum(abs(a) for a in self._current),
-                    temperature_c=WATER_C + KELVIN_PER_A * amps,
-                    faults=self.logic.faults[i] | self._extra_faults(i),
-                    counter=self._counter,
-                )
-            )
+            amps = abs(current[i])
+            f = faults[i] | self._extra_faults(i) if active else faults[i]
+            temperature = WATER_C + KELVIN_PER_A * amps
+            out.append(ThrusterStatus(i + 1, rpm[i], amps, voltage, temperature, f, counter))
         return out
 
     def _status_due(self, t_ns: int) -> bool:
@@ -170,6 +166,9 @@ class CanThrusterController(_ControllerBase):
         )
         #: the client's channel as last logged (a python-can bus is open from the start)
         self._channel_open = transport.is_open
+        #: whether a poll would find nothing (an slcan pty without input, no frame delayed
+        #: by faults); None for a bus that cannot tell (python-can's: every tick is read)
+        self._idle_input = getattr(transport, "idle_input", None)
 
     def _log_raw(self, direction: str, data: bytes, t_ns: int) -> None:
         channel = self._raw.get(direction)
@@ -202,6 +201,14 @@ class CanThrusterController(_ControllerBase):
         }
 
     # --- the Device hooks ------------------------------------------------------------------
+
+    def poll(self, t_ns: int) -> None:
+        idle = self._idle_input
+        if idle is not None and idle():  # most ticks: no frame, no line, only the watchdog
+            if not self.closed:
+                self.after_input(t_ns)
+            return
+        super().poll(t_ns)
 
     def receive(self, t_ns: int) -> Iterator[Any]:
         tr = self.transport

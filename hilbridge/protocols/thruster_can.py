@@ -55,6 +55,11 @@ _FAULT_SIGNALS: dict[str, ThrusterFault] = {
     "FaultNoResponse": ThrusterFault.NO_RESPONSE,
 }
 
+#: decoded frames remembered (ThrusterCanCodec._lookup), forgotten all at once when full
+_DECODED_MAX = 1024
+
+_FAULT_BITS = tuple((name, int(flag)) for name, flag in _FAULT_SIGNALS.items())
+
 
 def default_dbc_path() -> Path:
     """Absolute path of the shipped ``thrusters.dbc`` (what a client hands to cantools)."""
@@ -174,6 +179,11 @@ class ThrusterCanCodec:
         self._reports = {self._controller.frame_id: _Entry(self._controller, 0)} | {
             m.frame_id: _Entry(m, n) for n, m in self._statuses.items()
         }
+        #: (id, data) → the signals cantools decoded from them: a steady setpoint, or a
+        #: status that has not changed, is decoded once (copies are handed out)
+        self._decoded: dict[tuple[int, bytes], dict[str, Any]] = {}
+        #: message name → its signals' [min, max] (a status frame's clipping, looked up once)
+        self._signal_limits: dict[str, dict[str, tuple[float, float]]] = {}
         sp = self._setpoints[1]
         self.thrust_limits_n = _limits(sp.get_signal_by_name("Thrust"))
         lo, hi = _limits(sp.get_signal_by_name("SpeedLevel"))
@@ -207,10 +217,17 @@ class ThrusterCanCodec:
             return error(
                 ErrorKind.WRONG_DLC, f"{message.name} has DLC {message.length}, got {msg.dlc}"
             )
-        values = message.decode(data, decode_choices=False, scaling=True)
-        if not isinstance(values, dict):
-            raise TypeError("cantools returned a multiplexed container")
-        return entry, values
+        key = (ident, data)  # the checks above passed: the id names the message
+        values = self._decoded.get(key)
+        if values is None:
+            got = message.decode(data, decode_choices=False, scaling=True)
+            if not isinstance(got, dict):
+                raise TypeError("cantools returned a multiplexed container")
+            values = got
+            if len(self._decoded) >= _DECODED_MAX:
+                self._decoded.clear()
+            self._decoded[key] = values
+        return entry, dict(values)
 
     # -- controller receive side ---------------------------------------------------------
 
@@ -290,8 +307,9 @@ class ThrusterCanCodec:
             "Temperature": status.temperature_c,
             "Counter": status.counter % COUNTER_MODULO,
         }
-        for name, flag in _FAULT_SIGNALS.items():
-            values[name] = 1 if status.faults & flag else 0
+        faults = int(status.faults)  # plain ints: Flag's & costs microseconds a signal
+        for name, bit in _FAULT_BITS:
+            values[name] = 1 if faults & bit else 0
         return self._frame(message, values)
 
     def encode_controller_status(self, status: ControllerStatus) -> can.Message:
@@ -322,13 +340,18 @@ class ThrusterCanCodec:
             timestamp=0.0,
         )
 
-    @classmethod
-    def _frame(cls, message: Message, values: dict[str, float]) -> can.Message:
-        clipped = {
-            name: _clip(value, _limits(message.get_signal_by_name(name)))
-            for name, value in values.items()
-        }
-        return cls._message(message, message.encode(clipped, scaling=True, strict=True))
+    def _frame(self, message: Message, values: dict[str, float]) -> can.Message:
+        limits = self._signal_limits.get(message.name)
+        if limits is None:  # the first frame of this message: its signals checked in full
+            limits = {name: _limits(message.get_signal_by_name(name)) for name in values}
+            clipped = {name: _clip(value, limits[name]) for name, value in values.items()}
+            data = message.encode(clipped, scaling=True, strict=True)
+            self._signal_limits[message.name] = limits
+            return self._message(message, data)
+        # the same signals every time, clipped to the ranges strict encoding checks: only
+        # the (costly, per-signal) check is skipped, never a value it would refuse
+        clipped = {name: _clip(value, limits[name]) for name, value in values.items()}
+        return self._message(message, message.encode(clipped, scaling=True, strict=False))
 
     # -- the other side (tests, tools, replay) --------------------------------------------
 
