@@ -283,6 +283,15 @@ def _add_run(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         default="realtime",
         help="realtime (default) or fast: the same loop as fast as possible",
     )
+    p.add_argument(
+        "--wait",
+        choices=("hybrid", "sleep"),
+        default=None,
+        help="how the real-time loop waits for each deadline: hybrid (default) sleeps, then "
+        "spins the last 0.5 ms (about half a core); sleep only sleeps (no spin, later by "
+        "~0.1 ms median, milliseconds at p99.9: a shared machine or CI); default: "
+        "$HILBRIDGE_WAIT, else hybrid",
+    )
     p.add_argument("--seed", type=seed, default=0, help="seed of every random stream (default 0)")
     p.add_argument(
         "--rt-priority",
@@ -369,6 +378,7 @@ def _run_run(args: argparse.Namespace) -> int:
             duration_s=args.duration,
             endpoints=args.endpoints,
             clock=args.clock,
+            wait=args.wait,
             seed=args.seed,
             run_dir=args.run_dir,
             rt_priority=args.rt_priority,

@@ -28,7 +28,7 @@ from typing import Any, Literal, TextIO
 
 from hilbridge import __version__
 from hilbridge.devices.endpoints import Endpoints, FoxgloveEndpoint, Row
-from hilbridge.errors import ProfileError, RecorderError
+from hilbridge.errors import HilbridgeError, ProfileError, RecorderError
 from hilbridge.log.inputs import attach_profiles
 from hilbridge.log.schemas import LogLevel
 from hilbridge.log.sink import RecorderLink
@@ -48,7 +48,7 @@ from hilbridge.runtime.affinity import (
     set_timer_slack,
 )
 from hilbridge.runtime.bridge import Helpers, Parts, build, side_inputs
-from hilbridge.runtime.clock import Clock, make_clock
+from hilbridge.runtime.clock import Clock, Wait, make_clock, resolve_wait
 from hilbridge.runtime.emulator import ThrustSource, write_endpoints
 from hilbridge.runtime.lockstep import LockstepScheduler
 from hilbridge.runtime.run_dir import RunDir, resolve_group
@@ -73,6 +73,8 @@ class RunOptions:
     duration_s: float | None = None
     endpoints: str | None = None
     clock: str = "realtime"
+    #: how the real-time clock waits: "hybrid" or "sleep" (None: $HILBRIDGE_WAIT, else hybrid)
+    wait: str | None = None
     seed: int = 0
     run_dir: str | None = None
     #: SCHED_FIFO priority for the loop (0 = the normal scheduler)
@@ -127,6 +129,8 @@ class _Setup:
     group: int | None
     #: kind → the loaded profiles the run starts with, stored in its log (hilbridge.log.inputs)
     profiles: dict[str, Any]
+    #: the real-time clock's wait (--wait, else $HILBRIDGE_WAIT, else hybrid)
+    wait: Wait = "hybrid"
 
 
 def run(
@@ -160,6 +164,10 @@ def run(
 def _load(opts: RunOptions) -> _Setup:
     """Every profile and option, checked before anything opens (a bad mission, key or group
     fails here)."""
+    try:
+        wait = resolve_wait(opts.wait)
+    except ValueError as exc:
+        raise HilbridgeError(str(exc)) from None
     env_profile = load_environment_profile(opts.environment)
     vehicle = Vehicle(load_vehicle_profile(opts.vehicle), Environment.from_profile(env_profile))
     bridge = load_bridge_profile(opts.bridge)
@@ -193,6 +201,7 @@ def _load(opts: RunOptions) -> _Setup:
             "scenario": opts.scenario,
             "timing": opts.timing_spec,
         },
+        wait,
     )
 
 
@@ -240,7 +249,7 @@ class _Run:
         #: (why, model time) when the recorder process was found dead
         self.recorder_death: list[tuple[str, int]] = []
         self.parts: Parts | None = None
-        self.clock: Clock = make_clock(opts.clock)
+        self.clock: Clock = make_clock(opts.clock, setup.wait)
         self.endpoints_path = (
             Path(opts.endpoints) if opts.endpoints else claimed.path / "endpoints.json"
         )
@@ -270,6 +279,10 @@ class _Run:
             raise self._recorder_died(recorder)
         return summary
 
+    def _wait_entry(self) -> dict[str, str]:
+        """``{"wait": ...}`` for a real-time run's metadata (a fast clock does not wait)."""
+        return {"wait": self.setup.wait} if self.opts.clock == "realtime" else {}
+
     # --- the steps ---------------------------------------------------------------------
 
     def _start_recorder(self) -> RecorderLink:
@@ -284,6 +297,7 @@ class _Run:
                 "bridge": setup.bridge.source,
                 "seed": str(opts.seed),
                 "clock": opts.clock,
+                **self._wait_entry(),
                 "run_dir": str(self.claimed.path),
             }
         }
@@ -354,6 +368,7 @@ class _Run:
                 "mcap": str(Path(opts.out).resolve()),
                 "run_dir": str(self.claimed.path),
                 "clock": opts.clock,
+                **self._wait_entry(),
                 "pid": os.getpid(),
                 "on_recorder_death": setup.on_recorder_death,
             },

@@ -22,6 +22,13 @@ settings.register_profile("deterministic", derandomize=True, deadline=None)
 settings.register_profile("explore", deadline=None, max_examples=1000)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "deterministic"))
 
+# The suite's real-time runs (every `hilbridge run` and replay it starts: subprocesses inherit
+# this) sleep to each deadline instead of spinning its last 0.5 ms, which burns half a core
+# per run on a machine the suite's workers share (hilbridge.runtime.clock). Tests of the wait
+# itself choose it explicitly; HILBRIDGE_WAIT=hybrid on the command line runs the suite with
+# the product's default.
+os.environ.setdefault("HILBRIDGE_WAIT", "sleep")
+
 
 @pytest.fixture(autouse=True)
 def no_leaks(request: pytest.FixtureRequest) -> Iterator[None]:

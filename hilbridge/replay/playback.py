@@ -58,7 +58,7 @@ from hilbridge.log.topics import (
 )
 from hilbridge.model.truth import Truth
 from hilbridge.protocols.errors import Rejected
-from hilbridge.runtime.clock import RealtimeClock
+from hilbridge.runtime.clock import RealtimeClock, resolve_wait
 from hilbridge.runtime.emulator import write_endpoints
 from hilbridge.runtime.scheduler import Scheduler
 from hilbridge.transports.can import CanTransport, open_can
@@ -77,7 +77,7 @@ class ScaledClock:
         if speed <= 0:
             raise ValueError(f"speed must be > 0, got {speed}")
         self.speed = speed
-        self._rt = RealtimeClock()
+        self._rt = RealtimeClock(wait=resolve_wait())  # $HILBRIDGE_WAIT, as hilbridge run
 
     def restart(self) -> None:
         self._rt.restart()

@@ -3,10 +3,13 @@
 Model time is an integer count of nanoseconds since the run started (DESIGN.md). A clock turns a
 model-time deadline into waiting:
 
-* :class:`RealtimeClock` waits until the deadline on the monotonic clock. It sleeps until
-  ``spin_ns`` before the deadline and spins the rest: ``time.sleep`` alone is late by 85 µs at
-  the median and by milliseconds at p99.9 on this class of machine, the hybrid by under a
-  microsecond at the median (shared/reference/realtime-limits.md).
+* :class:`RealtimeClock` waits until the deadline on the monotonic clock. Its ``hybrid`` wait
+  (the default) sleeps until ``spin_ns`` before the deadline and spins the rest: ``time.sleep``
+  alone is late by 85 µs at the median and by milliseconds at p99.9 on this class of machine,
+  the hybrid by under a microsecond at the median (shared/reference/realtime-limits.md). The
+  spin costs about half a core at 1 kHz; the ``sleep`` wait (``hilbridge run --wait sleep``,
+  or ``HILBRIDGE_WAIT=sleep`` in the environment) gives that back and takes the sleep's
+  lateness: for a shared machine or a CI runner, where the spin only takes a core from others.
 * :class:`FastClock` does not wait at all: the identical loop runs as fast as it can
   (``--clock fast``: batch jobs, CI, re-simulation).
 
@@ -15,13 +18,35 @@ model-time deadline into waiting:
 
 from __future__ import annotations
 
+import os
 import time
-from typing import Protocol
+from typing import Final, Literal, Protocol
 
 #: spin this long before each deadline (the rest of the wait is a sleep)
 DEFAULT_SPIN_NS = 500_000
 #: read the thread CPU clock in a wait only with at least this long to spare
 _CPU_READ_ROOM_NS = 50_000
+
+Wait = Literal["hybrid", "sleep"]
+#: how a real-time clock waits for a deadline: sleep, then spin (default); or sleep only
+WAITS: Final[tuple[Wait, ...]] = ("hybrid", "sleep")
+#: the environment variable that chooses the wait when no option does (child processes
+#: inherit it: a test suite or a CI job sets it once)
+WAIT_ENV: Final = "HILBRIDGE_WAIT"
+
+
+def resolve_wait(option: str | None = None) -> Wait:
+    """The wait a real-time loop uses: ``option`` (``--wait``) if given, else
+    ``$HILBRIDGE_WAIT`` if set and not empty, else ``hybrid``."""
+    if option is not None:
+        where, value = "--wait", option
+    else:
+        where, value = WAIT_ENV, os.environ.get(WAIT_ENV, "")
+        if not value:
+            return "hybrid"
+    if value not in WAITS:
+        raise ValueError(f"{where}: unknown wait {value!r} (hybrid or sleep)")
+    return value
 
 
 class Clock(Protocol):
@@ -47,13 +72,22 @@ class Clock(Protocol):
 
 
 class RealtimeClock:
-    """Model time runs with the monotonic clock from the moment of construction (or ``restart``)."""
+    """Model time runs with the monotonic clock from the moment of construction (or ``restart``).
+
+    ``wait="sleep"`` sleeps the whole wait and spins not at all: no CPU between ticks, a later
+    wake-up. It then reads no thread CPU clock either (that read costs a system call, which a
+    sleep has no spare spin to hide in), so an overrun's report lacks its on-CPU share."""
 
     #: the wall clock: a tick's wall time can be compared with its thread's CPU time
     realtime = True
 
-    def __init__(self, spin_ns: int = DEFAULT_SPIN_NS) -> None:
-        self.spin_ns = spin_ns
+    def __init__(self, spin_ns: int = DEFAULT_SPIN_NS, wait: Wait = "hybrid") -> None:
+        if wait not in WAITS:
+            raise ValueError(f"unknown wait {wait!r} (hybrid or sleep)")
+        self.wait = wait
+        #: the sleep wait is the hybrid one with nothing left to spin
+        self.spin_ns = spin_ns if wait == "hybrid" else 0
+        self._read_cpu = wait == "hybrid"
         self._t0 = time.perf_counter_ns()
         #: the thread's CPU time and the model time, read in the wait before its spin (with
         #: time to spare: a thread_time_ns() call costs 4–11 µs here, a system call, so it
@@ -73,7 +107,8 @@ class RealtimeClock:
         remaining = target - perf()
         if remaining > self.spin_ns:
             time.sleep((remaining - self.spin_ns) * 1e-9)
-        if remaining > _CPU_READ_ROOM_NS:  # else keep the last reference: no time to spare
+        # else keep the last reference: no time to spare (and never in a sleep wait)
+        if self._read_cpu and remaining > _CPU_READ_ROOM_NS:
             self.spin_cpu_ns = time.thread_time_ns()
             self.spin_at_ns = perf() - self._t0
         now = perf()
@@ -108,10 +143,10 @@ class FastClock:
         return time.time_ns()
 
 
-def make_clock(kind: str) -> RealtimeClock | FastClock:
-    """``realtime`` or ``fast`` (the ``--clock`` option)."""
+def make_clock(kind: str, wait: Wait = "hybrid") -> RealtimeClock | FastClock:
+    """``realtime`` or ``fast`` (the ``--clock`` option); ``wait``: a real-time clock's."""
     if kind == "realtime":
-        return RealtimeClock()
+        return RealtimeClock(wait=wait)
     if kind == "fast":
         return FastClock()
     raise ValueError(f"unknown clock {kind!r} (realtime or fast)")

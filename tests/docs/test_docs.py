@@ -122,12 +122,22 @@ def _free_port(kind: int) -> int:
         return int(s.getsockname()[1])
 
 
+#: the socket kind of each autopilot bridge's link (its port 0 means a fixed default: ArduSub's
+#: JSON on UDP 9002, PX4's simulator on TCP 4560)
+_AUTOPILOT_LINK = {"ardusub": socket.SOCK_DGRAM, "px4": socket.SOCK_STREAM}
+
+
 def _bridge(tmp: Path, name: str) -> Path:
-    """A shipped bridge profile with this test's own MAVLink port (tests run side by side)."""
+    """A shipped bridge profile with this test's own MAVLink port, and an autopilot bridge's
+    link on a free port of its own (tests run side by side)."""
     text = (ROOT / "profiles" / "bridges" / f"{name}.toml").read_text()
     port = _free_port(socket.SOCK_DGRAM)
+    text = text.replace("udpout:127.0.0.1:14550", f"udpout:127.0.0.1:{port}")
+    if name in _AUTOPILOT_LINK:
+        assert text.count("port = 0 ") == 1, f"{name}.toml: its link's port = 0 moved"
+        text = text.replace("port = 0 ", f"port = {_free_port(_AUTOPILOT_LINK[name])} ")
     path = tmp / f"{name}.toml"
-    path.write_text(text.replace("udpout:127.0.0.1:14550", f"udpout:127.0.0.1:{port}"))
+    path.write_text(text)
     return path
 
 
@@ -181,11 +191,12 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Run]:
             "--foxglove", f"127.0.0.1:{live}",
         ),
         "ardusub": _run(
-            tmp, "ardusub", "--vehicle", "bluerov2_heavy", "--bridge", "ardusub",
-            stop_when_up=True,
+            tmp, "ardusub", "--vehicle", "bluerov2_heavy", "--bridge",
+            str(_bridge(tmp, "ardusub")), stop_when_up=True,
         ),
         "px4": _run(
-            tmp, "px4", "--vehicle", "bluerov2_heavy", "--bridge", "px4", stop_when_up=True
+            tmp, "px4", "--vehicle", "bluerov2_heavy", "--bridge", str(_bridge(tmp, "px4")),
+            stop_when_up=True,
         ),
     }  # fmt: skip
 

@@ -8,6 +8,7 @@ missing node or a failed install fails them instead, so CI proves conformance.
 
 from __future__ import annotations
 
+import fcntl
 import os
 import shutil
 import signal
@@ -40,13 +41,17 @@ def ts() -> NodeReader:
         _unavailable("node and npm not found: the TypeScript reference reader (@mcap/core) "
                      "needs them (https://nodejs.org)")  # fmt: skip
     assert node is not None and npm is not None
-    if not (NODE_DIR / "node_modules" / "@mcap" / "core").is_dir():
-        proc = subprocess.run(
-            [npm, "ci", "--ignore-scripts", "--no-audit", "--no-fund"],
-            cwd=NODE_DIR, capture_output=True, text=True, timeout=600,
-        )  # fmt: skip
-        if proc.returncode != 0:
-            _unavailable(f"npm ci in {NODE_DIR} failed: {proc.stderr.strip()[-1000:]}")
+    # one install at a time: parallel workers (pytest -n) or sessions would each run npm ci,
+    # which deletes node_modules first, under the others' feet
+    with (NODE_DIR / "node_modules.lock").open("w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not (NODE_DIR / "node_modules" / "@mcap" / "core").is_dir():
+            proc = subprocess.run(
+                [npm, "ci", "--ignore-scripts", "--no-audit", "--no-fund"],
+                cwd=NODE_DIR, capture_output=True, text=True, timeout=600,
+            )  # fmt: skip
+            if proc.returncode != 0:
+                _unavailable(f"npm ci in {NODE_DIR} failed: {proc.stderr.strip()[-1000:]}")
     return NodeReader(node)
 
 
