@@ -136,7 +136,9 @@ def test_rf_modem_with_its_antenna_under_water_loses_everything(
     variant = tmp_path / "submerged.toml"
     variant.write_text(text.replace(old, "position_m = [-0.30, 0.0, 0.10]"))
     monkeypatch.setattr(bridge_process, "DEFAULT_BRIDGE", variant)
-    b = start_bridge(tmp_path)
+    # the run outlives the 60 s wait for its packets below (it is stopped at the end): a 60 s
+    # run ended during that wait on a loaded machine, and its pty with it
+    b = start_bridge(tmp_path, duration_s=300.0)
     try:
         rf = b.device("rf_modem")
         gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
