@@ -30,6 +30,16 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "deterministic"))
 os.environ.setdefault("HILBRIDGE_WAIT", "sleep")
 
 
+@pytest.fixture(scope="module")
+def product_wait() -> Iterator[None]:
+    """The product's default wait (hybrid) for a module's real-time runs: the runs with onboard
+    software whose results are the real-time fidelity (under the sleep wait the paper
+    experiment's onboard k_L came out 6 % high, in 2 suite runs of 2)."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("HILBRIDGE_WAIT", "hybrid")
+        yield
+
+
 @pytest.fixture(autouse=True)
 def no_leaks(request: pytest.FixtureRequest) -> Iterator[None]:
     """Fail a test that leaves a pty, socket, pipe, file, thread, child process or python-can

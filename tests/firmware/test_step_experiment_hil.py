@@ -23,8 +23,8 @@ from tests.integration.bridge_process import REPO, running_bridge
 # Real-time runs with onboard software whose results (identified drag, frame counts, every
 # frame counted on both sides) suffer when two such runs share the machine: each bridge pins
 # its loop to the last processor. Under `pytest -n auto --dist loadgroup` they run one at a
-# time, on one worker, beside the rest of the suite.
-pytestmark = pytest.mark.xdist_group("realtime_hil")
+# time, on one worker, beside the rest of the suite, with the product's hybrid wait.
+pytestmark = [pytest.mark.xdist_group("realtime_hil"), pytest.mark.usefixtures("product_wait")]
 
 SET1 = (5.61, 12.24, 18.86)
 HOLD, STOP, LEAD_IN = 1.5, 3.0, 1.0

@@ -35,8 +35,8 @@ from tests.integration.bridge_process import REPO, real_time_allowed, running_br
 # Real-time runs with onboard software whose results (identified drag, frame counts, every
 # frame counted on both sides) suffer when two such runs share the machine: each bridge pins
 # its loop to the last processor. Under `pytest -n auto --dist loadgroup` they run one at a
-# time, on one worker, beside the rest of the suite.
-pytestmark = pytest.mark.xdist_group("realtime_hil")
+# time, on one worker, beside the rest of the suite, with the product's hybrid wait.
+pytestmark = [pytest.mark.xdist_group("realtime_hil"), pytest.mark.usefixtures("product_wait")]
 
 #: the onboard log's tolerances per DOF (the issue's): added mass, linear and quadratic damping
 TOLERANCE = {"surge": 0.05, "heave": 0.10, "yaw": 0.10, "roll": 0.20, "pitch": 0.20}

@@ -34,8 +34,8 @@ from tests.protobuf_schema import decoder
 # Real-time runs with onboard software whose results (identified drag, frame counts, every
 # frame counted on both sides) suffer when two such runs share the machine: each bridge pins
 # its loop to the last processor. Under `pytest -n auto --dist loadgroup` they run one at a
-# time, on one worker, beside the rest of the suite.
-pytestmark = pytest.mark.xdist_group("realtime_hil")
+# time, on one worker, beside the rest of the suite, with the product's hybrid wait.
+pytestmark = [pytest.mark.xdist_group("realtime_hil"), pytest.mark.usefixtures("product_wait")]
 
 PERIOD_NS = 100_000_000
 #: the shipped camera's optical centres (midpoint) and the sonar's head, in body axes (m)
