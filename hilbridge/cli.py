@@ -10,21 +10,25 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator
 from contextlib import contextmanager
 
 from hilbridge import __version__
 from hilbridge.cli_errors import (
-    Parser,
     add_force,
     int_range,
     non_negative,
     positive,
     refuse_overwrite,
     remove_partial,
-    run_command,
     seed,
 )
+
+# the command table, the top-level parser and main live in hilbridge.cli_main (the entry
+# point: `hilbridge --version` does not compile this module); here for `python -m hilbridge.cli`
+from hilbridge.cli_main import COMMANDS, build_parser, main
+
+__all__ = ["COMMANDS", "build_parser", "main"]
 
 DEFAULT_SIM_OUT = "sim.mcap"
 
@@ -556,108 +560,6 @@ def _run_inspect(args: argparse.Namespace) -> int:
         )
     print(format_summary(open_log(args.log).summary()))
     return 0
-
-
-#: every subcommand, in --help order: (name, module, the function that adds its parser, its
-#: one-line help). A command's module is imported only when that command runs, so that
-#: `hilbridge --version` and `--help` start fast (no numpy, no python-can); the help here is
-#: the one its function registers (tests/test_cli_startup.py checks that they agree).
-COMMANDS: tuple[tuple[str, str, str, str], ...] = (
-    ("sim", __name__, "_add_sim", "run a mission as fast as possible and log it to MCAP"),
-    (
-        "run",
-        __name__,
-        "_add_run",
-        "present the vehicle as real devices on virtual buses, in real time",
-    ),
-    (
-        "replay",
-        __name__,
-        "_add_replay",
-        "play a recorded run back onto virtual devices, or re-simulate it",
-    ),
-    (
-        "identify",
-        "hilbridge.analysis.cli",
-        "add_identify",
-        "identify the surge drag k_L, k_Q (paper eq. 6, Table V), or with --model full every "
-        "term of the six-DOF model",
-    ),
-    (
-        "compare",
-        "hilbridge.analysis.cli",
-        "add_compare",
-        "compare two runs: acceleration, velocity, displacement, force (Figs 12-15)",
-    ),
-    (
-        "timing",
-        "hilbridge.timing.cli",
-        "add_timing",
-        "PASS/FAIL timing report of an MCAP log against a spec",
-    ),
-    (
-        "export",
-        "hilbridge.export",
-        "add_export",
-        "CAN traffic to .asc/.blf/.log/.csv, other streams to CSV",
-    ),
-    (
-        "plan",
-        "hilbridge.planning.cli",
-        "add_plan",
-        "turn a required trajectory into a feed-forward thrust mission (inverse dynamics)",
-    ),
-    (
-        "excite",
-        "hilbridge.planning.excite_cli",
-        "add_excite",
-        "design a mission that excites every actuated DOF, for `identify --model full`",
-    ),
-    (
-        "sweep",
-        "hilbridge.sweep.cli",
-        "add_sweep",
-        "run a batch study (many simulations) on Dask and tabulate the results",
-    ),
-    ("inspect", __name__, "_add_inspect", "topics, counts, rates and time span of an MCAP log"),
-)
-
-
-def build_parser(command: str | None = None, *, lazy: bool = False) -> argparse.ArgumentParser:
-    """The ``hilbridge`` parser. ``lazy``: only ``command``'s subparser is built in full (its
-    module imported); the others are listed with their help."""
-    import importlib
-
-    parser = Parser(
-        prog="hilbridge",
-        description="Hardware-in-the-loop bridge and vehicle emulator for small AUVs.",
-    )
-    parser.add_argument("--version", action="version", version=f"hilbridge {__version__}")
-    parser.add_argument(
-        "--debug",
-        action="store_true",
-        help="show the traceback of an error (default: one line saying what and why)",
-    )
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name, module, func, help_ in COMMANDS:
-        if lazy and name != command:
-            sub.add_parser(name, help=help_, add_help=False)
-        else:
-            getattr(importlib.import_module(module), func)(sub)
-    return parser
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    # the command is the first word that is not an option (the top level has no option
-    # that takes a value)
-    words = sys.argv[1:] if argv is None else list(argv)
-    command = next((w for w in words if not w.startswith("-")), None)
-    parser = build_parser(command, lazy=True)
-    args = parser.parse_args(words)
-    if args.command is None:
-        parser.print_help()
-        return 2
-    return run_command(args.func, args, debug=args.debug)
 
 
 if __name__ == "__main__":

@@ -13,11 +13,15 @@ import argparse
 import contextlib
 import os
 import sys
-from collections.abc import Callable
-from pathlib import Path
-from typing import NoReturn, TextIO
 
 from hilbridge.errors import HilbridgeError, ProfileError
+
+# typing's own TYPE_CHECKING would import typing: `hilbridge --version` imports this module,
+# and its start-up is timed (benchmarks/bench_sweep.py); type checkers take the name as True
+TYPE_CHECKING = False
+if TYPE_CHECKING:
+    from collections.abc import Callable
+    from typing import NoReturn, TextIO
 
 EXIT_FAILURE, EXIT_USAGE, EXIT_INTERRUPTED = 1, 2, 130
 
@@ -97,6 +101,8 @@ def refuse_overwrite(
     folder never is: that is the OS's error to give). Called before the work starts."""
     if path is None or force:
         return
+    from pathlib import Path
+
     p = Path(path)
     if p.is_file() or p.is_symlink():
         raise UsageError(f"{p}: exists; give another {option}, or --force to overwrite it")
@@ -106,7 +112,7 @@ def remove_partial(path: str | os.PathLike[str]) -> None:
     """Remove a file a failed command left behind (nothing if there is none)."""
     # an error here is not the one to show: the one that brought us here is
     with contextlib.suppress(OSError):
-        Path(path).unlink(missing_ok=True)
+        os.unlink(path)
 
 
 # -- the boundary ---------------------------------------------------------------------------
