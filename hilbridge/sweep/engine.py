@@ -198,7 +198,7 @@ class _cluster:
                 # that stops the sweep and then the workers, not each worker on its own.
                 previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
                 try:
-                    with dask.config.set(_quiet_http() if o.dashboard is None else {}):
+                    with dask.config.set(_local_config(o.dashboard is not None)):
                         self.cluster = LocalCluster(
                             n_workers=n,
                             threads_per_worker=1,
@@ -230,6 +230,30 @@ class _cluster:
         if self.cluster is not None:
             self.cluster.close()
             self.cluster = None
+
+
+def _local_config(dashboard: bool) -> dict[str, Any]:
+    """The local cluster's Dask settings: its HTTP routes cut down (:func:`_quiet_http`)
+    unless the dashboard is asked for, and its workers' housekeeping made rarer.
+
+    A worker runs its task in a thread beside its event loop, and every callback of that loop
+    takes the GIL from the run: measured on a 1-thread worker flying a CPU-bound task, its
+    other threads took 19-26 ms of CPU per second by default, 16 without the statistical
+    profiler (which samples the run's stack every 10 ms for the dashboard's profile page),
+    7 with the event loop's tick (a check that the loop is not blocked) every 1 s instead of
+    20 ms, 3 with the memory monitor every 0.5 s instead of 0.1 s and the system monitor
+    every 2 s (benchmarks/bench_sweep.py: the overhead per task). The memory limits are still
+    enforced, within 0.5 s; with --dashboard the profiler and the system monitor keep Dask's
+    defaults, as the dashboard shows them."""
+    cfg: dict[str, Any] = {
+        "distributed.admin.tick.interval": "1s",
+        "distributed.worker.memory.monitor-interval": "500ms",
+    }
+    if not dashboard:
+        cfg.update(_quiet_http())
+        cfg["distributed.worker.profile.enabled"] = False
+        cfg["distributed.admin.system-monitor.interval"] = "2s"
+    return cfg
 
 
 def _quiet_http() -> dict[str, Any]:

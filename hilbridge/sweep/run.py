@@ -10,6 +10,7 @@ the end of the sweep.
 from __future__ import annotations
 
 import os
+import sys
 import time
 import tomllib
 import traceback
@@ -131,12 +132,16 @@ def _plan_trajectory(spec: SweepSpec) -> SweepSpec:
 
 
 def _worker_name() -> str:
-    try:
+    # a process that has not imported distributed is no Dask worker: importing it to ask
+    # took 0.4-1.2 s here, most of the first run of a serial sweep
+    if "distributed" in sys.modules:
         from distributed import get_worker
 
-        return str(get_worker().name)
-    except (ImportError, ValueError):
-        return f"pid {os.getpid()}"
+        try:
+            return str(get_worker().name)
+        except ValueError:
+            pass
+    return f"pid {os.getpid()}"
 
 
 def metric_columns(spec: SweepSpec) -> list[tuple[str, str]]:
