@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from hilbridge.cli_errors import positive
+from hilbridge.cli_errors import UsageError, add_force, positive, refuse_overwrite_in
 
 
 def _dashboard(spec: str) -> str:
@@ -68,6 +68,7 @@ def add_sweep(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )
     p.add_argument("--keep-logs", action="store_true", help="write each run's MCAP to DIR/logs/")
     p.add_argument("--plot", default=None, metavar="DIR", help="write plots (PNG) into DIR")
+    add_force(p, "an earlier sweep's results in DIR (without --resume) and plots", plural=True)
     p.add_argument(
         "--connect-timeout",
         type=positive,
@@ -90,21 +91,35 @@ def add_sweep(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 
 def run_sweep_cli(args: argparse.Namespace) -> int:
+    from hilbridge.cli_progress import progress_of
     from hilbridge.sweep.engine import SweepOptions, run_sweep
-    from hilbridge.sweep.results import read_results
+    from hilbridge.sweep.plots import PLOT_PATTERNS
+    from hilbridge.sweep.results import RESULTS, read_results
     from hilbridge.sweep.spec import describe, load_spec
     from hilbridge.sweep.summary import format_summary, summarise, write_csv
 
     spec = load_spec(args.spec)  # every problem of the spec, before anything starts
     out = Path(args.out or f"sweep_{spec.name}")
+    # an earlier sweep's results are kept (--resume builds on them), and so are its plots
+    if not args.resume and not args.force and (out / RESULTS).is_file():
+        raise UsageError(
+            f"{out / RESULTS}: exists; give another --out, --resume to run only the runs it "
+            "lacks, or --force to overwrite it"
+        )
+    refuse_overwrite_in(args.plot, PLOT_PATTERNS, args.force, "--plot")
     print(describe(spec), flush=True)
+    bar = progress_of(args)
+
+    def progress(done: int, runs: int, failed: int) -> None:
+        bar.counted(done, runs, "runs", postfix=f"{failed} failed" if failed else "")
+
     opts = SweepOptions(
         out_dir=str(out),
         scheduler=args.scheduler,
         workers=args.workers,
         resume=args.resume,
         keep_logs=args.keep_logs,
-        progress=not args.quiet and sys.stderr.isatty(),
+        progress=progress,
         dashboard=args.dashboard,
         connect_timeout_s=args.connect_timeout,
     )
@@ -119,6 +134,7 @@ def run_sweep_cli(args: argparse.Namespace) -> int:
     try:
         outcome = run_sweep(spec, opts)
     finally:
+        bar.close()  # off the line the summary starts on
         for s, handler in previous.items():
             signal.signal(s, handler)
     reused = f", {outcome.reused} kept from the previous results" if outcome.reused else ""

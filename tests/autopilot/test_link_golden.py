@@ -48,15 +48,23 @@ def _logged(mcap: Path, topics: list[str]) -> dict[str, list[Any]]:
     return out
 
 
-@pytest.mark.parametrize("wait", ["block", "spin"])
-def test_the_ardupilot_link_says_and_logs_what_it_did(tmp_path: Path, wait: str) -> None:
+@pytest.mark.parametrize(
+    ("wait", "recorder_process"), [("block", False), ("spin", False), ("block", True)]
+)
+def test_the_ardupilot_link_says_and_logs_what_it_did(
+    tmp_path: Path, wait: str, recorder_process: bool
+) -> None:
     """Neutral, then thrust (the vehicle moves, turns and tilts), a resend, a gap, a datagram
     refused, 32 channels, SITL's 1200 Hz, and a restart; the same whether the link blocks or
-    spins while it waits (``[autopilot] wait``)."""
+    spins while it waits (``[autopilot] wait``), and whether the log is written in this
+    process or by the recorder's (which formats the records the link defers)."""
     wire: list[str] = []
     bridge = ardusub_bridge()
     bridge = replace(bridge, autopilot=replace(bridge.autopilot, wait=wait))
-    with link_bridge(tmp_path, bridge=bridge) as b, SitlClient(b.port) as sitl:
+    with (
+        link_bridge(tmp_path, bridge=bridge, recorder_process=recorder_process) as b,
+        SitlClient(b.port) as sitl,
+    ):
         assert (b.link.spin_s > 0) == (wait == "spin")  # type: ignore[attr-defined]
 
         def frame(pwm: list[int], **kw: int) -> None:
@@ -82,12 +90,14 @@ def test_the_ardupilot_link_says_and_logs_what_it_did(tmp_path: Path, wait: str)
     _check("ardupilot_link.json", {"wire": wire, "log": logged})
 
 
-def _frame_only(packet: str) -> str:
-    """A MAVLink 2 packet (hex) without its sequence number and CRC, which would depend on where
-    the COMMAND_ACK fell among the frames' messages (when PX4's COMMAND_LONG was read: wall
-    time). (The link packs every message with sequence number 0 today: ``pack`` does not count.)"""
+def _frame_only(packet: str, seq: int) -> str:
+    """A MAVLink 2 packet (hex) numbered ``seq`` and without its CRC (which covers the number):
+    the number it has among the messages that are not COMMAND_ACKs. The ACK falls among the
+    frames' messages where PX4's COMMAND_LONG was read (wall time) and takes a number of the
+    link's one sequence; what the link really sent is checked exactly beside (consecutive
+    numbers, the log's bytes the wire's)."""
     raw = bytearray.fromhex(packet)
-    raw[4] = 0
+    raw[4] = seq % 256
     return raw[:-2].hex()
 
 
@@ -95,21 +105,25 @@ def test_the_px4_link_says_and_logs_what_it_did(tmp_path: Path) -> None:
     """PX4's start (HEARTBEAT, the state interval), then lockstep frames answered with zero
     controls (so that the freewheeling start, which depends on the wall clock, cannot change
     what follows): every message out but the COMMAND_ACK, on the wire and in the log (each
-    without its sequence number and CRC: :func:`_frame_only`), and what came in, logged."""
-    wire: list[str] = []
+    numbered as if the ACK took no number and without its CRC: :func:`_frame_only`), and what
+    came in, logged. What went out is numbered 0, 1, 2, … (the ACK included: MAVLink's ``seq``
+    counts every message) and logged byte for byte as it was sent."""
     with link_bridge(tmp_path, bridge=px4_bridge()) as b, Px4Client(b.port) as px4:
         px4.heartbeat()
         px4.set_state_interval(5000)
         px4.frames(100)
         end = px4.sensor()  # the next frame went: everything before it has come
-        for m in px4.received:
-            ack = m.get_type() == "COMMAND_ACK"
-            if not ack and int(getattr(m, "time_usec", 0)) <= int(end.time_usec):
-                wire.append(_frame_only(bytes(m.get_msgbuf()).hex()))
-    tx = _logged(b.mcap, ["/autopilot/tx"])["/autopilot/tx"]
-    tx = [m for m in tx if m["data"]["name"] != "COMMAND_ACK"]
-    for m in tx:
-        m["data"]["data"] = _frame_only(m["data"]["data"])
+        seen = [m for m in px4.received if int(getattr(m, "time_usec", 0)) <= int(end.time_usec)]
+    assert [m.get_seq() for m in seen] == [k % 256 for k in range(len(seen))]
+    assert sum(m.get_type() == "COMMAND_ACK" for m in seen) == 1
+    sent = [bytes(m.get_msgbuf()).hex() for m in seen]
+    frames = [pkt for pkt, m in zip(sent, seen, strict=True) if m.get_type() != "COMMAND_ACK"]
+    wire = [_frame_only(pkt, k) for k, pkt in enumerate(frames)]
+    tx_all = _logged(b.mcap, ["/autopilot/tx"])["/autopilot/tx"]
+    assert [m["data"]["data"] for m in tx_all[: len(sent)]] == sent
+    tx = [m for m in tx_all if m["data"]["name"] != "COMMAND_ACK"]
+    for k, m in enumerate(tx):
+        m["data"]["data"] = _frame_only(m["data"]["data"], k)
     # only what the wire test saw (the log may hold one frame more, sent as the bridge stopped)
     logged = {"/autopilot/tx": tx[: len(wire)]}
     # what came in, without the model time it was read at (the first answer may come after
