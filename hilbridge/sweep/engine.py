@@ -8,8 +8,8 @@ existing cluster (``dask scheduler`` / ``dask worker``); every worker must run t
 the client (the code version is compared before anything is submitted).
 
 The spec is sent to every worker once (``scatter(broadcast=True)``); at most a window of runs
-is in flight (four per worker thread), and each is submitted as the one before it comes back,
-so the client's memory stays flat however many runs there are. Rows are written as they
+is in flight (four per worker thread), and half a window is submitted as half a window has come
+back, so the client's memory stays flat however many runs there are. Rows are written as they
 arrive (:class:`ResultsWriter`). A run that raises is a row with its ``error``; a worker that
 dies has its runs rescheduled by Dask (``distributed.scheduler.allowed-failures`` times), and a
 run that kills every worker it is given is a row whose error says so.
@@ -311,18 +311,28 @@ def _dask_rows(
     pending = iter(todo)
     index_of: dict[str, int] = {}
     futures: set[Any] = set()
+    # submitted half a window at a time, when half the window has come back: each submission
+    # is one graph update, and the scheduler (in this process, for a local cluster) keeps
+    # something of every one (its default span's list of submitted collections)
+    chunk = window // 2
 
-    def submit() -> Any:
-        i = next(pending, None)
-        if i is None:
-            return None
-        f = client.submit(run_row, spec_f, i, logs, key=f"hilbridge-sweep-{keys[i]}-{i}")
-        index_of[f.key] = i
-        futures.add(f)
-        return f
+    def submit(n: int) -> list[Any]:
+        idx = [i for _, i in zip(range(n), pending, strict=False)]
+        if not idx:
+            return []
+        fs = client.map(
+            run_row,
+            [spec_f] * len(idx),
+            idx,
+            [logs] * len(idx),
+            key=[f"hilbridge-sweep-{keys[i]}-{i}" for i in idx],
+        )
+        for f, i in zip(fs, idx, strict=True):
+            index_of[f.key] = i
+            futures.add(f)
+        return list(fs)
 
-    initial = [f for f in (submit() for _ in range(window)) if f is not None]
-    ac = as_completed(initial, with_results=True, raise_errors=False)
+    ac = as_completed(submit(window), with_results=True, raise_errors=False)
     try:
         for fut, result in ac:
             i = index_of.pop(fut.key)
@@ -337,9 +347,9 @@ def _dask_rows(
                         f"{row['code_version']}): install the same hilbridge on every worker"
                     )
             fut.release()
-            nxt = submit()
-            if nxt is not None:
-                ac.add(nxt)
+            if len(futures) <= window - chunk:
+                for f in submit(chunk):
+                    ac.add(f)
             yield row
     finally:
         if futures:
