@@ -8,8 +8,8 @@ existing cluster (``dask scheduler`` / ``dask worker``); every worker must run t
 the client (the code version is compared before anything is submitted).
 
 The spec is sent to every worker once (``scatter(broadcast=True)``); at most a window of runs
-is in flight (four per worker thread), and each is submitted as the one before it comes back,
-so the client's memory stays flat however many runs there are. Rows are written as they
+is in flight (four per worker thread), and half a window is submitted as half a window has come
+back, so the client's memory stays flat however many runs there are. Rows are written as they
 arrive (:class:`ResultsWriter`). A run that raises is a row with its ``error``; a worker that
 dies has its runs rescheduled by Dask (``distributed.scheduler.allowed-failures`` times), and a
 run that kills every worker it is given is a row whose error says so.
@@ -199,7 +199,7 @@ class _cluster:
                 # that stops the sweep and then the workers, not each worker on its own.
                 previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
                 try:
-                    with dask.config.set(_quiet_http() if o.dashboard is None else {}):
+                    with dask.config.set(_local_config(o.dashboard is not None)):
                         self.cluster = LocalCluster(
                             n_workers=n,
                             threads_per_worker=1,
@@ -231,6 +231,30 @@ class _cluster:
         if self.cluster is not None:
             self.cluster.close()
             self.cluster = None
+
+
+def _local_config(dashboard: bool) -> dict[str, Any]:
+    """The local cluster's Dask settings: its HTTP routes cut down (:func:`_quiet_http`)
+    unless the dashboard is asked for, and its workers' housekeeping made rarer.
+
+    A worker runs its task in a thread beside its event loop, and every callback of that loop
+    takes the GIL from the run: measured on a 1-thread worker flying a CPU-bound task, its
+    other threads took 19-26 ms of CPU per second by default, 16 without the statistical
+    profiler (which samples the run's stack every 10 ms for the dashboard's profile page),
+    7 with the event loop's tick (a check that the loop is not blocked) every 1 s instead of
+    20 ms, 3 with the memory monitor every 0.5 s instead of 0.1 s and the system monitor
+    every 2 s (benchmarks/bench_sweep.py: the overhead per task). The memory limits are still
+    enforced, within 0.5 s; with --dashboard the profiler and the system monitor keep Dask's
+    defaults, as the dashboard shows them."""
+    cfg: dict[str, Any] = {
+        "distributed.admin.tick.interval": "1s",
+        "distributed.worker.memory.monitor-interval": "500ms",
+    }
+    if not dashboard:
+        cfg.update(_quiet_http())
+        cfg["distributed.worker.profile.enabled"] = False
+        cfg["distributed.admin.system-monitor.interval"] = "2s"
+    return cfg
 
 
 def _quiet_http() -> dict[str, Any]:
@@ -287,18 +311,28 @@ def _dask_rows(
     pending = iter(todo)
     index_of: dict[str, int] = {}
     futures: set[Any] = set()
+    # submitted half a window at a time, when half the window has come back: each submission
+    # is one graph update, and the scheduler (in this process, for a local cluster) keeps
+    # something of every one (its default span's list of submitted collections)
+    chunk = window // 2
 
-    def submit() -> Any:
-        i = next(pending, None)
-        if i is None:
-            return None
-        f = client.submit(run_row, spec_f, i, logs, key=f"hilbridge-sweep-{keys[i]}-{i}")
-        index_of[f.key] = i
-        futures.add(f)
-        return f
+    def submit(n: int) -> list[Any]:
+        idx = [i for _, i in zip(range(n), pending, strict=False)]
+        if not idx:
+            return []
+        fs = client.map(
+            run_row,
+            [spec_f] * len(idx),
+            idx,
+            [logs] * len(idx),
+            key=[f"hilbridge-sweep-{keys[i]}-{i}" for i in idx],
+        )
+        for f, i in zip(fs, idx, strict=True):
+            index_of[f.key] = i
+            futures.add(f)
+        return list(fs)
 
-    initial = [f for f in (submit() for _ in range(window)) if f is not None]
-    ac = as_completed(initial, with_results=True, raise_errors=False)
+    ac = as_completed(submit(window), with_results=True, raise_errors=False)
     try:
         for fut, result in ac:
             i = index_of.pop(fut.key)
@@ -313,9 +347,9 @@ def _dask_rows(
                         f"{row['code_version']}): install the same hilbridge on every worker"
                     )
             fut.release()
-            nxt = submit()
-            if nxt is not None:
-                ac.add(nxt)
+            if len(futures) <= window - chunk:
+                for f in submit(chunk):
+                    ac.add(f)
             yield row
     finally:
         if futures:
