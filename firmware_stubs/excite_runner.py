@@ -256,7 +256,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         except can.CanError as exc:
             print(f"excite_runner: could not disarm: {exc}", file=sys.stderr)
         driver.close()
-        stats: dict[str, Any] = {"can_sent": driver.sent, "can_received": driver.received}
+        stats: dict[str, Any] = {
+            "can_sent": driver.sent,
+            "can_send_errors": driver.send_errors,
+            "can_received": driver.received,
+        }
         for label, r in zip(("adxl", "compass", "dvl", "pressure"), readers, strict=True):
             if r is not None:
                 stats.update({f"{label}_{k}": v for k, v in r.counts.as_dict().items()})

@@ -340,7 +340,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             stats.update({f"compass_{k}": v for k, v in compass.counts.as_dict().items()})
             compass.close()
         adxl.close()
-        stats.update({"can_sent": driver.sent, "can_received": driver.received})
+        stats.update(
+            {
+                "can_sent": driver.sent,
+                "can_send_errors": driver.send_errors,
+                "can_received": driver.received,
+            }
+        )
         log.metadata("onboard_stats", stats)
         log.finish()
         out.close()

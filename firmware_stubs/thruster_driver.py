@@ -150,6 +150,10 @@ class ThrusterDriver:
             self.bus.send(frame, timeout=0.1)
             self.sent += 1
         except can.CanError:
+            # a write timeout may come after the whole frame went out: pyserial's write checks
+            # its deadline after os.write, so a thread descheduled past it (a loaded machine)
+            # is told "Write timeout" for bytes the pty took. Such a frame is counted here,
+            # not in ``sent``: the emulator may have received it.
             self.send_errors += 1
             raise
 

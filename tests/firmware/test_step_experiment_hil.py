@@ -116,7 +116,11 @@ def test_step_experiment_set1_through_slcan_and_the_adxl202_pty(bridge, tmp_path
         for f in SET1:
             assert any(abs(t - f / 2) < 0.006 for t in thrusts), (f, thrusts)
             assert any(abs(t + f / 2) < 0.006 for t in thrusts), (f, thrusts)
-    assert len(rx) == int(stats["can_sent"])
+    # a frame whose write timed out may still have gone out (pyserial checks its deadline after
+    # the write): the emulator received every frame sent, and at most those
+    sent, unsure = int(stats["can_sent"]), int(stats["can_send_errors"])
+    assert sent <= len(rx) <= sent + unsure, (len(rx), sent, unsure)
+    assert unsure <= 0.05 * sent, (unsure, sent)
 
     # the onboard log stores the endpoints it ran against (an attachment)
     with onboard.open("rb") as f:
