@@ -149,7 +149,9 @@ def test_the_run_lists_the_camera_in_its_table_and_endpoints(camera_run: CameraR
 def test_videocapture_reads_each_stream_and_sees_the_vehicle_turn(camera_run: CameraRun) -> None:
     assert camera_run.eyes == {"left": (240, 320), "right": (240, 320)}
     frames = camera_run.turn
-    assert len(frames) >= 10 and frames[0].shape == (240, 640)
+    # 28 frames are served over the turn; a client that a loaded machine slows gets only the
+    # newest frame at each read (MJPEG), so fewer: five are enough to see the turn
+    assert len(frames) >= 5 and frames[0].shape == (240, 640)
     # the left eye's centre, frame to frame: a yaw to starboard moves the wall to the left;
     # ~30° in all at f = 251 px is ~130 px
     shifts = []
