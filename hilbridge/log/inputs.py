@@ -8,7 +8,8 @@ was read from (:func:`hilbridge.profiles.loader.read_profile` keeps them as ``ra
 (:func:`profile_of_log`), so that a log is enough on any machine; ``--vehicle`` (and the
 others) still override, and a log written before (no attachments) falls back to the path its
 ``run`` metadata names. A playback's log carries the played log's profiles
-(:func:`carry_profiles`).
+(:func:`carry_profiles`); a sweep's kept run log stores its base profiles with the run's values
+set (:func:`hilbridge.sweep.run.attach_run_profiles`).
 
 Attachments are MCAP's own records for files (the MCAP specification, "Attachment"); Foxglove
 lists them in its attachments panel.

@@ -134,7 +134,8 @@ class ContactModel:
         self.reach_m = self.radius_m + band
         # (n, d − reach) per plane: CO is far from all when every n·p + d − reach > 0
         self._far = tuple((*p.normal, p.offset - self.reach_m) for p in self.planes)
-        self.far = _far_function(self._far)  # type: ignore[method-assign]  (the same test, unrolled)
+        # the same test, unrolled
+        self.far = _far_function(self._far)  # type: ignore[method-assign]
         # M⁻¹ once, as plain floats: numpy is kept out of the per-step path
         self._minv: tuple[tuple[float, ...], ...] = tuple(
             tuple(float(v) for v in row) for row in np.linalg.inv(np.asarray(mass_matrix, float))

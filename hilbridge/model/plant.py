@@ -206,7 +206,8 @@ class Plant:
     def last_truth(self) -> Truth:
         """The truth at the start of the last step (t_k)."""
         s, d = self.last_state, self.last_derivative
-        return _new(  # type: ignore[no-any-return]  (Truth(...) without its Python __new__)
+        # Truth(...) without its Python __new__
+        return _new(
             Truth,
             (
                 self.last_t_ns,

@@ -26,6 +26,7 @@ from hilbridge.log.topics import COMMAND_TOPIC, STATE_TOPIC, sensor_topic
 from hilbridge.mission import MissionPlan, build_plan
 from hilbridge.model.environment import Environment
 from hilbridge.model.vehicle import Vehicle
+from hilbridge.sweep.overrides import apply_overrides
 from hilbridge.sweep.spec import NAMESPACES, RUN_KEYS, Base, SweepSpec, build_profile
 from hilbridge.sweep.version import code_version
 
@@ -272,6 +273,8 @@ def simulate_tapped(spec: SweepSpec, run: RunSetup, log: str | None, index: int)
                 "sweep_params": {k: repr(v) for k, v in run.params.items()},
             },
         )
+    if inner is not None:
+        attach_run_profiles(inner, spec, run)
     with TapRecorder(topics, inner) as rec:
         result = simulate(
             vehicle,
@@ -284,6 +287,35 @@ def simulate_tapped(spec: SweepSpec, run: RunSetup, log: str | None, index: int)
             pose_rate_hz=50.0 if log is not None else 0.0,
         )
     return Tapped(rec.taps, result, spec.info.dt_s)
+
+
+#: a kept log stores these profiles of its run (``onboard`` is the spec's own table)
+_STORED_KINDS = ("vehicle", "environment", "mission")
+
+
+def attach_run_profiles(recorder: Any, spec: SweepSpec, run: RunSetup) -> None:
+    """Store in a kept run's log the profiles it flew (:mod:`hilbridge.log.inputs`): each base
+    table with the run's values set, as TOML (tomli-w; the base file's comments are not kept),
+    named by the base file's path, so that ``replay --mode resim``, ``compare`` and
+    ``identify`` of the log use the run's own vehicle, not the base one. The spec itself is
+    stored too (``sweep:<path>``, its exact bytes)."""
+    import tomli_w
+
+    from hilbridge.log.inputs import MEDIA_TYPE, attachment_name
+
+    ovr = _by_namespace(spec, run.params)
+    for kind in _STORED_KINDS:
+        if kind not in spec.base.tables:
+            continue
+        table = spec.base.tables[kind]
+        if ovr.get(kind):
+            table = apply_overrides(table, ovr[kind])
+        head = f"# {spec.base.sources[kind]}, as run {run.params} of sweep {spec.path} set it\n"
+        data = (head + tomli_w.dumps(dict(table))).encode()
+        recorder.attach(attachment_name(kind, spec.base.sources[kind]), data, media_type=MEDIA_TYPE)
+    if os.path.isfile(spec.path):
+        with open(spec.path, "rb") as f:
+            recorder.attach(f"sweep:{spec.path}", f.read(), media_type=MEDIA_TYPE)
 
 
 _BASE_RUNS: dict[str, tuple[RunSetup, Tapped]] = {}

@@ -11,6 +11,7 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 
+from hilbridge.log.inputs import profile_of_log, stored_profiles
 from hilbridge.log.reader import open_log
 from hilbridge.log.recorder import Recorder
 from hilbridge.log.tap import NullRecorder, TapRecorder
@@ -18,7 +19,9 @@ from hilbridge.log.topics import COMMAND_TOPIC, STATE_TOPIC, sensor_topic
 from hilbridge.mission import build_plan
 from hilbridge.model.vehicle import load_vehicle
 from hilbridge.profiles import load_mission_profile
+from hilbridge.profiles.vehicle import load_vehicle_profile
 from hilbridge.sim import simulate
+from hilbridge.sweep.overrides import parse_key
 from hilbridge.sweep.run import run_row
 from hilbridge.sweep.spec import load_spec
 from tests.sweep.helpers import run_cli, sweep_here, write_spec
@@ -198,3 +201,33 @@ def test_the_progress_is_told_runs_done_of_total_and_failures(tmp_path: Path) ->
     told.clear()
     run_sweep(spec, SweepOptions(**{**opts.__dict__, "resume": True}))
     assert told == [(3, 4, 0), (4, 4, 1)]  # 3 kept; the failed run is run again, and fails
+
+
+def test_a_kept_log_stores_the_profiles_its_run_flew(tmp_path: Path) -> None:
+    spec = load_spec(write_spec(tmp_path / "s.toml", SPEC))
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    row = run_row(spec, 3, str(logs))
+    assert row["error"] is None
+    log = logs / "run-00003.mcap"
+    stored = stored_profiles(log)
+    assert set(stored) == {"vehicle", "environment", "mission"}
+    # the run's own values, not the base file's: what resim, compare and identify load
+    vehicle = profile_of_log(log, "vehicle")
+    varied = [k for k in row if k.startswith("vehicle.")]
+    assert varied
+    for key in varied:
+        assert _lookup(vehicle, key.removeprefix("vehicle.")) == pytest.approx(row[key], rel=1e-12)
+    base = load_vehicle_profile(spec.base.sources["vehicle"])
+    assert any(_lookup(base, k.removeprefix("vehicle.")) != row[k] for k in varied)
+    # the spec itself, its exact bytes
+    [sweep_spec] = [a for a in open_log(log).attachments() if a.name.startswith("sweep:")]
+    assert sweep_spec.data == (tmp_path / "s.toml").read_bytes()
+
+
+def _lookup(profile: object, dotted: str) -> float:
+    """A profile's value by the sweep's dotted key (``damping.linear[0]``)."""
+    node: object = profile
+    for part in parse_key(dotted):
+        node = node[part] if isinstance(part, int) else getattr(node, part)  # type: ignore[index]
+    return float(node)  # type: ignore[arg-type]
