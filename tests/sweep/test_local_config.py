@@ -9,8 +9,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
-
 REPO = Path(__file__).resolve().parents[2]
 
 READ_BACK = """
@@ -53,7 +51,8 @@ def test_the_workers_housekeeping_is_rarer_and_their_profiler_off() -> None:
 
 
 def test_with_the_dashboard_the_profiler_and_the_system_monitor_stay() -> None:
-    pytest.importorskip("bokeh")
+    # the settings follow the option, not bokeh: without bokeh Dask serves no dashboard but
+    # the workers are configured the same (the test runs in CI, which installs no bokeh)
     seen = worker_callbacks("127.0.0.1:0")
     assert seen["profile"] == 10 and seen["monitor"] == 500, seen
     assert seen["tick"] == 1000 and seen["memory_monitor"] == 500
