@@ -57,6 +57,12 @@ class Progress:
     def _start(
         self, phase: str, total: float | None = 1.0, fmt: str = _FORMAT, unit: str = "it"
     ) -> tqdm[None]:
+        if self._bar is not None and phase != self._phase:
+            # a new phase gets a bar of its own (the old one's line is cleared: leave=False):
+            # tqdm's reset(total=None) keeps the old total, and before 4.67 a total of inf
+            # fails in its time-left estimate (OverflowError in format_interval)
+            self._bar.close()
+            self._bar = None
         if self._bar is None:
             self._bar = tqdm(
                 total=total,
@@ -69,11 +75,6 @@ class Progress:
                 ncols=_size(self._stream)[0],
                 nrows=_size(self._stream)[1],
             )
-        elif phase != self._phase:
-            self._bar.bar_format, self._bar.unit, self._bar.initial = fmt, unit, 0
-            self._bar.set_postfix_str("", refresh=False)
-            self._bar.set_description_str(f"{self.command}: {phase}", refresh=False)
-            self._bar.reset(total=float("inf") if total is None else total)  # inf: None
         else:
             return self._bar
         self._phase = phase
