@@ -204,6 +204,10 @@ class PtyPort:
         self._last_write_ns: int | None = None
         self._error_window_s = -1
         self._errors_in_window = 0
+        #: the same limit on the line: an answer queued late in one second that leaves in the
+        #: next counts there (the requests' window alone let 11 go out in one second)
+        self._sent_error_window_s = -1
+        self._sent_errors_in_window = 0
         #: called with (bytes, t_ns, (first bit, last bit)) when an answer goes on the line
         self.on_reply: Callable[[bytes, int, tuple[int, int]], None] | None = None
         self.connected = False
@@ -425,10 +429,20 @@ class PtyPort:
         # one answer at a time, on an idle line: output that comes meanwhile (before the
         # device's first, or after it was halted) waits for one answer at most
         r = replies[0]
+        if r.error:
+            second = t_ns // NS_PER_S
+            if second != self._sent_error_window_s:
+                self._sent_error_window_s, self._sent_errors_in_window = second, 0
+            if self._sent_errors_in_window >= ERROR_REPLIES_PER_S:
+                replies.popleft()  # this second's answers to bad input have all gone out
+                self.dropped_error_replies += 1
+                return
         end = t_ns + len(r.data) * self.byte_ns
         if gap_end is not None and end > gap_end:
             return  # it does not fit before the next sentence: wait for the next gap
         replies.popleft()
+        if r.error:
+            self._sent_errors_in_window += 1
         wire = self._schedule(r.data, t_ns, end)
         if wire is not None and self.on_reply is not None:
             self.on_reply(r.data, t_ns, wire)
