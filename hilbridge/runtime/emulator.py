@@ -80,9 +80,10 @@ class Emulator:
         self._ticks_ch = recorder.channel(TICKS_TOPIC, TICKS_SCHEMA_NAME)
         # input: a device that names its descriptors (Device.input_fds) is polled only on a
         # tick when one of them had an event, or had one the tick before; the first tick
-        # polls every device (as if everything had had an event before it)
-        self._inputs = [(dev, dev.input_fds() is not None) for dev in self.devices]
-        self._always_polled = [dev for dev, watch in self._inputs if not watch]
+        # polls every device (as if everything had had an event before it). A device's
+        # descriptors are its ptys' masters and its sockets, fixed for the run: asked once.
+        self._inputs = [(dev, dev.input_fds()) for dev in self.devices]
+        self._always_polled = [dev for dev, fds in self._inputs if fds is None]
         self._last_events: dict[int, int] | None = None
         self._subscribers: dict[str, list[Device]] = {}
         for dev in self.devices:
@@ -127,8 +128,8 @@ class Emulator:
                 dev.poll(t_ns)
         elif events or last:
             ready = events.keys() | last.keys() if last else events.keys()
-            for dev, watch in self._inputs:  # in device order
-                if not watch or any(fd in ready for fd in dev.input_fds() or ()):
+            for dev, fds in self._inputs:  # in device order
+                if fds is None or any(fd in ready for fd in fds):
                     dev.poll(t_ns)
         else:  # no descriptor had anything to say, now or a tick ago: most ticks
             for dev in self._always_polled:
