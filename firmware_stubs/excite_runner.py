@@ -15,8 +15,9 @@ sample timed on the onboard monotonic clock — the ADXL202 by its counter perio
 sentences by their first byte — and written to an MCAP (``t`` in seconds since the mission
 started; JSON messages, jsonschema schemas):
 
-* ``/onboard/command`` {t, segment, label, thruster_names, thrust_n} at every segment start and
-  at the end (the values as sent, in N);
+* ``/onboard/command`` {t, segment, label, thruster_names, thrust_n, sent_s} at every segment
+  start and at the end (the values as sent, in N; ``t`` when its first frame went to the bus,
+  ``sent_s`` each thruster's own frame time);
 * ``/onboard/accel`` {t, seq, accel_x, accel_x_filtered, accel_y, accel_y_filtered} (m/s²;
   the paper's median filter in the ``_filtered`` fields);
 * ``/onboard/compass`` {t, heading_deg, pitch_deg, roll_deg, valid};
@@ -73,6 +74,7 @@ RUNNER_SCHEMAS: dict[str, tuple[str, bytes]] = {
                 "label": {"type": "string"},
                 "thruster_names": {"type": "array", "items": {"type": "string"}},
                 "thrust_n": _ARRAY,
+                "sent_s": _ARRAY,
             }
         ),
     ),
@@ -225,24 +227,16 @@ def main(argv: Sequence[str] | None = None) -> int:
             sent = {
                 n: round(seg.thrust_n.get(n, 0.0) / THRUST_STEP_N) * THRUST_STEP_N for n in order
             }
-            driver.set_thrust({numbers[n]: v for n, v in sent.items()})
-            log.write(
-                "/onboard/command",
-                time.monotonic(),
-                {"segment": k, "label": seg.label, "thruster_names": order,
-                 "thrust_n": [sent[n] for n in order]},
-            )  # fmt: skip
+            at = driver.set_thrust({numbers[n]: v for n, v in sent.items()})
+            record = {"segment": k, "label": seg.label, "thrust_n": [sent[n] for n in order]}
+            _log_command(log, at, numbers, order, record)
             print(f"[{time.monotonic() - t0:6.2f} s] segment {k + 1}/{len(segments)} "
                   f"{seg.label}", flush=True)  # fmt: skip
             start += seg.duration_s
             _run_until(t0 + start, readers, log)
-        driver.set_thrust(dict.fromkeys(numbers.values(), 0.0))
-        log.write(
-            "/onboard/command",
-            time.monotonic(),
-            {"segment": len(segments), "label": "end", "thruster_names": order,
-             "thrust_n": [0.0] * len(order)},
-        )  # fmt: skip
+        at = driver.set_thrust(dict.fromkeys(numbers.values(), 0.0))
+        record = {"segment": len(segments), "label": "end", "thrust_n": [0.0] * len(order)}
+        _log_command(log, at, numbers, order, record)
     except (RuntimeError, can.CanError, OSError) as exc:
         print(f"excite_runner: {exc}", file=sys.stderr)
         rc = 1
@@ -271,6 +265,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         out.close()
     print("excite_runner: done " + json.dumps(stats), flush=True)
     return rc
+
+
+def _log_command(
+    log: OnboardLog, at: dict[int, float], numbers: dict[str, int], order: list[str],
+    record: dict[str, Any],
+) -> None:  # fmt: skip
+    """One ``/onboard/command``, timed by its first frame, with each thruster's own frame time
+    (``sent_s``, on the log's clock): the frames of one command go out one after another, a
+    loaded machine spreads them over milliseconds, and a clock read after the last one put a
+    step of thrust up to milliseconds late (enough to bend the pitch's quadratic damping by
+    a tenth: the trial's pitch steps are short)."""
+    first = min(at.values())
+    log.write("/onboard/command", first,
+              {**record, "thruster_names": order,
+               "sent_s": [at[numbers[n]] - log.t0 for n in order]})  # fmt: skip
 
 
 def _run_until(deadline: float, readers: tuple[Any, ...], log: OnboardLog) -> None:

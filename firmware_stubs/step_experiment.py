@@ -298,11 +298,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         adxl.flush()  # what queued up while arming is stale
         t0 = log.t0 = time.monotonic()
         for k, step in enumerate(steps):
-            driver.set_surge(step.surge_force_n, args.thrusters)
+            sent = driver.set_surge(step.surge_force_n, args.thrusters)
             share = step.surge_force_n / len(args.thrusters)
             log.write(
                 "/onboard/command",
-                time.monotonic(),
+                min(sent.values()),  # when the first frame went, not after the last
                 {
                     "surge_force_n": step.surge_force_n,
                     "thrust_n": [share] * len(args.thrusters),

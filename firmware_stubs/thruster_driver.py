@@ -167,33 +167,42 @@ class ThrusterDriver:
         with self._lock:
             self._send(self._arm, {"Command": 0, "Magic": ARM_MAGIC})
 
-    def set_thrust(self, thrust_n: Mapping[int, float]) -> None:
-        """Set mode-0 thrust setpoints (N) of the given thrusters; sent now and then at 20 Hz."""
-        self._set({n: (0, float(v)) for n, v in thrust_n.items()})
+    def set_thrust(self, thrust_n: Mapping[int, float]) -> dict[int, float]:
+        """Set mode-0 thrust setpoints (N) of the given thrusters; sent now and then at 20 Hz.
+        Returns when each thruster's frame went to the bus (:meth:`_send_setpoints_locked`)."""
+        return self._set({n: (0, float(v)) for n, v in thrust_n.items()})
 
-    def set_speed_level(self, levels: Mapping[int, int]) -> None:
-        """Set mode-1 speed-level setpoints (Table VI: −3…+3)."""
-        self._set({n: (1, int(v)) for n, v in levels.items()})
+    def set_speed_level(self, levels: Mapping[int, int]) -> dict[int, float]:
+        """Set mode-1 speed-level setpoints (Table VI: −3…+3); returns as :meth:`set_thrust`."""
+        return self._set({n: (1, int(v)) for n, v in levels.items()})
 
-    def set_surge(self, force_n: float, thrusters: Sequence[int] = SURGE_THRUSTERS) -> None:
-        """Share a total surge force equally between the horizontal thrusters (HT1, HT2)."""
+    def set_surge(
+        self, force_n: float, thrusters: Sequence[int] = SURGE_THRUSTERS
+    ) -> dict[int, float]:
+        """Share a total surge force equally between the horizontal thrusters (HT1, HT2);
+        returns as :meth:`set_thrust`."""
         share = force_n / len(thrusters)
-        self.set_thrust(dict.fromkeys(thrusters, share))
+        return self.set_thrust(dict.fromkeys(thrusters, share))
 
-    def _set(self, new: Mapping[int, tuple[int, float]]) -> None:
+    def _set(self, new: Mapping[int, tuple[int, float]]) -> dict[int, float]:
         for n in new:
             if n not in self._setpoint_msgs:
                 raise ValueError(f"no THRUSTER_{n}_SETPOINT in the DBC")
         with self._lock:
             self._setpoints.update(new)
-            self._send_setpoints_locked(list(new))
+            return self._send_setpoints_locked(list(new))
 
     def send_setpoints(self) -> None:
         """Send every held setpoint once (what the feeder thread does each period)."""
         with self._lock:
             self._send_setpoints_locked(sorted(self._setpoints))
 
-    def _send_setpoints_locked(self, which: Sequence[int]) -> None:
+    def _send_setpoints_locked(self, which: Sequence[int]) -> dict[int, float]:
+        """Send the setpoints of ``which``; returns, per thruster, ``time.monotonic()`` just
+        before its frame was handed to the bus. That, not a clock read after the last frame,
+        is when the controller could act on it: the frames of one call go out one by one, and
+        on a loaded machine another thread holding the GIL can spread them over milliseconds."""
+        sent: dict[int, float] = {}
         for n in which:
             mode, value = self._setpoints[n]
             signals = {
@@ -202,8 +211,10 @@ class ThrusterDriver:
                 "Thrust": value if mode == 0 else 0.0,
                 "SpeedLevel": int(value) if mode == 1 else 0,
             }
+            sent[n] = time.monotonic()
             self._send(self._setpoint_msgs[n], signals)
             self._counters[n] = (self._counters[n] + 1) % 16
+        return sent
 
     @property
     def setpoints(self) -> dict[int, tuple[int, float]]:

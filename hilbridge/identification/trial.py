@@ -232,23 +232,42 @@ def _commands(
     rows: list[tuple[float, Array]] = []
     if data.get(ONBOARD_COMMAND_TOPIC):
         numbers = json.loads(meta.get("onboard", {}).get("thrusters", "null") or "null")
+        # (time, thruster index, thrust): a command sets the thrusters it names, each from its
+        # own frame's time where the log has them (``sent_s``), and zeroes the others
+        events: list[tuple[float, int, float]] = []
         for d in data[ONBOARD_COMMAND_TOPIC]:
 
-            def one(d: dict[str, Any] = d) -> tuple[float, Array]:
-                cmd = np.zeros(n)
+            def changes(d: dict[str, Any] = d) -> list[tuple[float, int, float]]:
+                t = float(d["t"])
                 names = d.get("thruster_names")
-                values = d["thrust_n"]
+                values = [float(v) for v in d["thrust_n"]]
                 if names:
-                    for name, v in zip(names, values, strict=True):
-                        cmd[bank.index(name)] = float(v)
+                    index = [bank.index(name) for name in names]
                 elif numbers:
-                    for k, v in zip(numbers, values, strict=True):
-                        cmd[int(k) - 1] = float(v)
+                    index = [int(k) - 1 for k in numbers]
                 else:
                     raise KeyError("thruster_names (or the metadata's thruster numbers)")
-                return float(d["t"]), cmd
+                if len(index) != len(values):
+                    raise ValueError(f"{len(values)} thrust values for {len(index)} thrusters")
+                sent = d.get("sent_s")
+                times = [t] * len(index) if sent is None else [float(v) for v in sent]
+                if len(times) != len(index):
+                    raise ValueError(f"sent_s has {len(times)} times for {len(index)} thrusters")
+                named = set(index)
+                return [(t, k, 0.0) for k in range(n) if k not in named] + list(
+                    zip(times, index, values, strict=True)
+                )
 
-            rows.append(_field(path, ONBOARD_COMMAND_TOPIC, one))
+            events += _field(path, ONBOARD_COMMAND_TOPIC, changes)
+        events.sort(key=lambda e: e[0])
+        cmd = np.zeros(n)
+        for t, k, v in events:
+            cmd = cmd.copy()
+            cmd[k] = v
+            if rows and rows[-1][0] == t:
+                rows[-1] = (t, cmd)
+            else:
+                rows.append((t, cmd))
     elif data.get(COMMAND_TOPIC):
         for d in data[COMMAND_TOPIC]:
 
@@ -485,6 +504,8 @@ def _onto_vehicle_clock(data: dict[str, list[dict[str, Any]]], vehicle: Vehicle)
             continue
         for d in rows:
             d["t"] = vehicle_time(float(d["t"]))
+            if "sent_s" in d:  # a command's frame times
+                d["sent_s"] = [vehicle_time(float(t)) for t in d["sent_s"]]
     for topic in (ONBOARD_COMPASS_TOPIC, ONBOARD_DVL_TOPIC, ONBOARD_PRESSURE_TOPIC):
         rows = data.get(topic) or []
         if len(rows) >= 10:

@@ -101,6 +101,20 @@ def test_speed_level_mode_and_disarm(buses) -> None:  # type: ignore[no-untyped-
         driver.set_thrust({9: 1.0})
 
 
+def test_set_thrust_says_when_each_frame_went(buses) -> None:  # type: ignore[no-untyped-def]
+    """Each thruster's frame time, taken just before its frame is handed to the bus: in the
+    order sent, inside the call (the onboard log times a command by them)."""
+    driver, listener, db = buses
+    before = time.monotonic()
+    at = driver.set_thrust({3: 1.0, 1: 2.0, 2: -1.0})
+    after = time.monotonic()
+    assert list(at) == [3, 1, 2]
+    assert before <= at[3] <= at[1] <= at[2] <= after
+    names = [f["name"] for _, f in listen(listener, db, 0.3)]
+    assert names == ["THRUSTER_3_SETPOINT", "THRUSTER_1_SETPOINT", "THRUSTER_2_SETPOINT"]
+    assert set(driver.set_surge(4.0)) == {1, 2}
+
+
 def test_status_frames_are_decoded(buses) -> None:  # type: ignore[no-untyped-def]
     driver, listener, db = buses
     driver.start()
