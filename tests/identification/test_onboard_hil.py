@@ -70,7 +70,7 @@ def trial(
         assert bridge.stop(signal.SIGINT) == 0
     assert proc.returncode == 0, proc.stderr + proc.stdout
     return {"tmp": tmp, "vehicle": vehicle, "truth": truth, "onboard": onboard,
-            "stdout": proc.stdout, "run": bridge.mcap}  # fmt: skip
+            "stdout": proc.stdout, "run": bridge.mcap, "sched_fifo": rt}  # fmt: skip
 
 
 @pytest.fixture(scope="module")
@@ -117,7 +117,8 @@ def test_identify_from_the_onboard_log_meets_the_tolerances(
             assert best.verdicts[k].identifiable, (dof, kind, best.verdicts[k])
     print(report)
     bad = [(d, k, e) for d, k, e in report if e >= 100 * TOLERANCE[d]]
-    assert not bad, report
+    # the run's conditions with it: a loaded host without SCHED_FIFO delays the commands
+    assert not bad, (report, f"SCHED_FIFO: {trial['sched_fifo']}", os.getloadavg())
     k = ident.params.index["time_constant"]
     err = abs(best.values[k] - truth["time_constant"]) / truth["time_constant"]
     assert err < TIME_CONSTANT_TOLERANCE, err
