@@ -513,3 +513,20 @@ def test_every_message_in_and_out_is_in_the_mcap(
     parsed = mavlink2.MAVLink(None).decode(bytearray.fromhex(request.data["data"]))
     assert parsed.ts1 == 555 and parsed.get_srcSystem() == GCS_SYSTEM
     assert list(log.iter_messages([EVENTS_TOPIC])) == []
+
+
+def test_packets_are_checksummed_by_fastcrc_with_the_same_crc() -> None:
+    """pymavlink's dialect checksums in C when fastcrc is installed (a dependency: the pure
+    Python CRC was a third of each telemetry message's work on the tick); both give the
+    CRC-16/MCRF4XX of the MAVLink spec, so the packets are the same bytes."""
+    import random
+
+    assert mavlink2.x25crc is mavlink2._x25crc_fast
+    rng = random.Random(19)
+    for n in (0, 1, 9, 40, 255, 300):
+        buf = bytes(rng.randrange(256) for _ in range(n))
+        fast, slow = mavlink2._x25crc_fast(buf), mavlink2._x25crc_slow(buf)
+        assert fast.crc == slow.crc, n
+        fast.accumulate(b"\x32")  # the message's CRC_EXTRA, added as pymavlink packs
+        slow.accumulate(b"\x32")
+        assert fast.crc == slow.crc, n
