@@ -26,6 +26,7 @@ from hilbridge.devices.base import (
 )
 from hilbridge.devices.endpoints import SerialEndpoint
 from hilbridge.log.bus_schemas import SERIAL_BYTES_SCHEMA_NAME
+from hilbridge.log.deferred import writer
 from hilbridge.log.topics import serial_topic
 from hilbridge.model.vehicle import Vehicle
 from hilbridge.profiles.bridge import SerialDevice
@@ -46,6 +47,8 @@ from hilbridge.transports.pty import PtyPort
 from hilbridge.units import NS_PER_S
 
 Encoder = Callable[[Any, int], bytes]
+
+_encode_capture = adxl_counter.encode_capture
 
 
 class SerialSensorDevice(Device):
@@ -72,6 +75,7 @@ class SerialSensorDevice(Device):
         rec = ctx.recorder
         self._rx = rec.channel(serial_topic(name, "rx"), SERIAL_BYTES_SCHEMA_NAME)
         self._tx = rec.channel(serial_topic(name, "tx"), SERIAL_BYTES_SCHEMA_NAME)
+        self._write_bytes = writer(rec, "write_serial_bytes")  # what log_bytes calls
         self.latest: Any = None
         #: what decodes the client's input (a sensor without commands: nothing is expected)
         self.parser: Parser = UnexpectedInput()
@@ -98,15 +102,17 @@ class SerialSensorDevice(Device):
         return True
 
     def send(self, data: bytes, t_ns: int) -> None:
-        faults = self.ctx.active_faults()
-        if faults is not None:
+        # log_bytes and count written out: this runs for every sentence (the ADXL202's 1 kHz)
+        ctx = self.ctx
+        faults = ctx.faults
+        if faults is not None and faults.active:
             data = _corrupt(faults, self.name, data)
         wire = self.port.write(data, t_ns)
-
-        if wire is None:
-            self.count("sentences_dropped")  # why: the port's dropped_* counters
-        self.log_bytes(self._tx, t_ns, data, wire)
-        self.count("sentences_out")
+        counts = self.counts
+        if wire is None:  # why: the port's dropped_* counters
+            counts["sentences_dropped"] = counts.get("sentences_dropped", 0) + 1
+        self._write_bytes(self._tx, t_ns, data, wire, ctx.wall_ns())  # type: ignore[misc]
+        counts["sentences_out"] = counts.get("sentences_out", 0) + 1
 
     def answer(self, data: bytes, t_ns: int, *, error: bool = False) -> None:
         """Answer the client's input; logged when it goes on the line (:meth:`_replied`)."""
@@ -117,9 +123,11 @@ class SerialSensorDevice(Device):
         self.count("replies_out")
 
     def service(self, t_ns: int) -> None:
-        # its output is what on_reading queued (no emit of its own): most ticks, nothing
-        if not self.port.idle_output:
-            super().service(t_ns)
+        # its output is what on_reading queued on its one port (no emit of its own): most
+        # ticks, nothing; else the port's service, without Device.service's loop around it
+        port = self.port
+        if not port.idle_output and not self.closed:
+            port.service(t_ns)
 
     # --- input -------------------------------------------------------------------------
 
@@ -299,6 +307,24 @@ class AdxlCounterDevice(SerialSensorDevice):
         out = adxl_counter.encode_capture(self.seq, r.t1_counts_x, r.t1_counts_y, r.t2_counts)
         self.seq += 1
         return out
+
+    def on_reading(self, sensor: str, reading: Any, t_ns: int) -> None:
+        # SerialSensorDevice.on_reading with _record written in (a record every tick; the
+        # board has no command to halt it): the same decimation, bytes and bad-value path
+        self.latest = reading
+        n = self._n
+        self._n = n + 1
+        if n % self.decimation:
+            return
+        try:
+            data = _encode_capture(
+                self.seq, reading.t1_counts_x, reading.t1_counts_y, reading.t2_counts
+            )
+        except ValueError as exc:  # a fault's value the wire format cannot carry
+            self.bad_input(t_ns, "reading", f"not sent, cannot be encoded: {exc}")
+            return
+        self.seq += 1
+        self.send(data, t_ns)
 
 
 def _gps_encoder(utc_start: datetime) -> Encoder:

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from hilbridge.protocols.errors import ErrorKind, Rejected
 from hilbridge.protocols.fields import parse_int
 from hilbridge.protocols.lines import LineParser
-from hilbridge.protocols.nmea import MAX_LINE, frame, sentence_fields
+from hilbridge.protocols.nmea import MAX_LINE, checksum, sentence_fields
 
 SEQ_MODULO = 65536
 MAX_COUNT = 2**32 - 1
@@ -48,12 +48,14 @@ class AdxlCapture:
 def encode_capture(seq: int, t1_x: int, t1_y: int, t2: int) -> bytes:
     """``$ADXL,…``; ``seq`` wraps modulo 65536. Counts must be 0 … 2³²−1 and T1 ≤ T2 > 0
     (ValueError otherwise: a sensor model bug, not line noise)."""
-    for name, count in (("t1_x", t1_x), ("t1_y", t1_y), ("t2", t2)):
+    if 0 < t2 <= MAX_COUNT and 0 <= t1_x <= t2 and 0 <= t1_y <= t2:  # every record at 1 kHz
+        # frame()'s bytes without its calls (this runs every tick): the body, its checksum
+        raw = f"ADXL,{seq % SEQ_MODULO},{t1_x},{t1_y},{t2}".encode("ascii")
+        return b"$%s*%02X\r\n" % (raw, checksum(raw))
+    for name, count in (("t1_x", t1_x), ("t1_y", t1_y), ("t2", t2)):  # what is wrong
         if not 0 <= count <= MAX_COUNT:
             raise ValueError(f"{name} = {count} is not a 32-bit count")
-    if t2 == 0 or t1_x > t2 or t1_y > t2:
-        raise ValueError("need 0 <= T1 <= T2 and T2 > 0")
-    return frame(f"ADXL,{seq % SEQ_MODULO},{t1_x},{t1_y},{t2}")
+    raise ValueError("need 0 <= T1 <= T2 and T2 > 0")
 
 
 def decode_capture(line: bytes) -> AdxlCapture | Rejected | None:

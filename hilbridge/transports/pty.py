@@ -382,6 +382,14 @@ class PtyPort:
 
     def _release(self, t_ns: int) -> int:
         queue, byte_ns = self._queue, self.byte_ns
+        if len(queue) == 1:  # the usual case: one sentence queued, maybe all of it gone
+            data, start = queue[0]
+            n = len(data)
+            if (t_ns - start) // byte_ns >= n:  # what the passes below do with it
+                queue.popleft()
+                self._queued -= n
+                self._emit(data)
+                return n
         done = 0  # bytes whose last bit has left by t_ns (a first pass: nothing changes)
         for data, start in queue:
             n = (t_ns - start) // byte_ns
