@@ -75,7 +75,9 @@ class _ControllerBase(Device):
             self._log(t_ns, self.logic.handle(cmd, t_ns))
 
     def after_input(self, t_ns: int) -> None:
-        self._log(t_ns, self.logic.check_watchdog(t_ns))
+        happened = self.logic.check_watchdog(t_ns)  # every tick; most ticks nothing
+        if happened:
+            self._log(t_ns, happened)
 
     def emit(self, t_ns: int) -> None:
         report = self._next_report(t_ns)

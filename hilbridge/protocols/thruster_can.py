@@ -349,8 +349,13 @@ class ThrusterCanCodec:
             self._signal_limits[message.name] = limits
             return self._message(message, data)
         # the same signals every time, clipped to the ranges strict encoding checks: only
-        # the (costly, per-signal) check is skipped, never a value it would refuse
-        clipped = {name: _clip(value, limits[name]) for name, value in values.items()}
+        # the (costly, per-signal) check is skipped, never a value it would refuse. _clip
+        # written out (a report round clips 60 values on the tick its frames leave)
+        clipped = {}
+        for name, value in values.items():
+            lo, hi = limits[name]
+            x = lo if lo > value else value  # max(value, lo)
+            clipped[name] = hi if hi < x else x  # min(x, hi)
         return self._message(message, message.encode(clipped, scaling=True, strict=False))
 
     # -- the other side (tests, tools, replay) --------------------------------------------
