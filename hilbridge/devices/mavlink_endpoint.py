@@ -200,13 +200,15 @@ class MavlinkEndpoint(Device):
                 truth = self.ctx.truth()
             thrust = self.ctx.thrust_command()
             for name in due:
+                # the wall clock and the error tally go into SYSTEM_TIME and SYS_STATUS
+                # alone: asked only for them (the 10 Hz messages' tick is the heaviest)
                 fields = self.telemetry.fields(
                     name,
                     t_ns,
                     truth=truth,
                     thrust_n=thrust,
-                    unix_ns=self.ctx.wall_ns(),
-                    errors_comm=self.errors_comm(),
+                    unix_ns=self.ctx.wall_ns() if name == "SYSTEM_TIME" else 0,
+                    errors_comm=self.errors_comm() if name == "SYS_STATUS" else 0,
                 )
                 self._send(name, fields, t_ns)
         while self._delayed and self._delayed[0][0] <= t_ns:
@@ -258,7 +260,7 @@ class MavlinkEndpoint(Device):
                 "msgid": msg.get_msgId(),
                 "name": msg.get_type(),
                 "fields": jsonable(fields),
-                "data": bytes(msg.get_msgbuf()).hex(),
+                "data": msg.get_msgbuf().hex(),  # a bytearray: its hex without a copy
             },
             self.ctx.wall_ns(),
         )
@@ -276,7 +278,7 @@ class MavlinkEndpoint(Device):
                 due = max(t_ns + d.delay_ns, self._delayed[-1][0] if self._delayed else 0)
                 self._delayed.append((due, msg, dict(fields), to))
                 return
-        self._put(msg, dict(fields), t_ns, to)
+        self._put(msg, fields, t_ns, to)  # every caller's fields are its own fresh dict
 
     def _put(self, msg: Any, fields: dict[str, Any], t_ns: int, to: Any = None) -> None:
         self.link.send(msg, to, t_ns)
