@@ -1,6 +1,7 @@
 """The tick's work per phase, in-process, this checkout against another commit's, interleaved.
 
-    python benchmarks/bench_tick.py [--baseline DIR] [--seconds 20] [--rounds 3] [--on-cpu]
+    python benchmarks/bench_tick.py [--baseline DIR [--baseline-without fastcrc]] [--seconds 20]
+                                    [--rounds 3] [--on-cpu]
     python benchmarks/bench_tick.py --profile | --devices [--on-cpu]
 
 Each round runs, in a child process per side (``PYTHONPATH`` = that side's work tree), a
@@ -356,8 +357,20 @@ def _hook_report(
     }
 
 
-def run_side(code: Path, seconds: float, phases: bool, on_cpu: bool) -> dict[str, object]:
-    env = {**os.environ, "PYTHONPATH": str(code)}
+def _hiding(modules: tuple[str, ...]) -> str:
+    """A directory of stand-ins that fail to import for ``modules`` (a baseline's environment
+    that did not have a dependency this checkout added: pymavlink falls back without fastcrc)."""
+    d = Path(tempfile.mkdtemp(prefix="hilbridge-bench-hide-"))
+    for m in modules:
+        (d / f"{m}.py").write_text(f"raise ImportError('{m}: hidden from the baseline')\n")
+    return str(d)
+
+
+def run_side(
+    code: Path, seconds: float, phases: bool, on_cpu: bool, hide: tuple[str, ...] = ()
+) -> dict[str, object]:
+    path = f"{_hiding(hide)}{os.pathsep}{code}" if hide else str(code)
+    env = {**os.environ, "PYTHONPATH": path}
     cmd = [sys.executable, __file__, "--child", "--seconds", str(seconds)]
     if phases:
         cmd.append("--phases")
@@ -381,6 +394,14 @@ def main() -> None:
         action="store_true",
         help="drop the ticks whose thread lost the processor (thread CPU time well under the "
         "wall time: a loaded machine); two more system calls a tick, on both sides",
+    )
+    ap.add_argument(
+        "--baseline-without",
+        action="append",
+        default=[],
+        metavar="MODULE",
+        help="a module the baseline's environment did not have (this venv's copy hidden from "
+        "its children), e.g. fastcrc for a commit before it was a dependency",
     )
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--phases", action="store_true", help=argparse.SUPPRESS)
@@ -411,8 +432,9 @@ def main() -> None:
     results: dict[str, list[dict[str, object]]] = {s: [] for s in sides}
     for r in range(args.rounds):
         for side, code in sides.items():
-            got = run_side(code, args.seconds, False, args.on_cpu)
-            phased = run_side(code, args.seconds, True, args.on_cpu)
+            hide = tuple(args.baseline_without) if side == "baseline" else ()
+            got = run_side(code, args.seconds, False, args.on_cpu, hide)
+            phased = run_side(code, args.seconds, True, args.on_cpu, hide)
             got.update({k: v for k, v in phased.items() if k in PHASES})
             results[side].append(got)
             print(f"round {r + 1} {side:8s}: {got}", flush=True)
