@@ -144,10 +144,14 @@ class Emulator:
         t3 = perf()
         if deliveries:
             subscribers = self._subscribers
-            for d in deliveries:
-                for dev in subscribers[d.name]:
-                    for _ in range(d.repeat):  # a sensor.wrong_rate above 1: it talks too fast
-                        dev.on_reading(d.name, d.reading, t_ns)
+            for name, reading, repeat in deliveries:
+                if repeat == 1:  # the usual case: no range to make per subscriber
+                    for dev in subscribers[name]:
+                        dev.on_reading(name, reading, t_ns)
+                    continue
+                for dev in subscribers[name]:
+                    for _ in range(repeat):  # a sensor.wrong_rate above 1: it talks too fast
+                        dev.on_reading(name, reading, t_ns)
         for dev in devices:
             dev.service(t_ns)
         t4 = perf()
