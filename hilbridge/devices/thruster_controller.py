@@ -80,6 +80,8 @@ class _ControllerBase(Device):
             self._log(t_ns, happened)
 
     def emit(self, t_ns: int) -> None:
+        if not self._pending and t_ns < self._next_status_ns:
+            return  # most ticks: no round due and none under way (_next_report: None)
         report = self._next_report(t_ns)
         if report is not None:
             self.report(report, t_ns)

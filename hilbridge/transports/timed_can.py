@@ -48,6 +48,8 @@ class TimedCanTransport:
         self.dropped = 0
         #: (id, data, extended, remote, dlc) → the frame's time on the bus (ns), remembered
         self._frame_ns: dict[tuple[int, bytes, bool, bool, int], int] = {}
+        #: the bus's own idle_input, looked up once (idle_input runs every tick)
+        self._inner_idle = getattr(inner, "idle_input", None)
 
     @property
     def on_raw(self) -> Any:
@@ -125,7 +127,7 @@ class TimedCanTransport:
         bus below cannot tell)."""
         if self._rx:
             return False
-        idle = getattr(self.inner, "idle_input", None)
+        idle = self._inner_idle
         return idle is not None and bool(idle())
 
     def poll(self, t_ns: int, max_frames: int = 256) -> list[can.Message]:
