@@ -49,6 +49,10 @@ class Delivery(NamedTuple):
     repeat: int = 1
 
 
+#: ``_new(Delivery, fields)``: the named tuple made without its Python-level ``__new__``
+_new = tuple.__new__
+
+
 class PhysicsStep:
     """The plant, its sensors and their log (module docstring)."""
 
@@ -179,25 +183,25 @@ class PhysicsStep:
         write, faults, deliver = self.recorder.write, self.faults, self.deliver
         if faults is not None and not faults.active:
             faults = None
+        channels, sensors = self._sensor_ch, self.sensors
         out: list[Delivery] = []
-        for sample in self.sensors.sample_due(truth, self.readings):
-            reading = sample.reading
+        # a Sample unpacked, not read field by field (an ADXL202 reading every step)
+        for topic, t, data, name, reading in sensors.sample_due(truth, self.readings):
             if reading is None:  # nobody needs it as an object: its JSON, logged
-                write(self._sensor_ch[sample.topic], sample.t_ns, sample.data, wall)
+                write(channels[topic], t, data, wall)
                 continue
-            name = sample.name
             if faults is not None:
                 faulty = faults.reading(name, reading)
                 if faulty is None:  # a sensor that has dropped out says nothing
                     continue
                 reading = faulty
-            write(self._sensor_ch[sample.topic], sample.t_ns, reading.to_json(), wall)
-            if name in self.sensors.with_extras:  # the sonar's LaserScan
-                for topic, form in self.sensors.extras(name, reading):
-                    write(self._sensor_ch[topic], sample.t_ns, form.to_json(), wall)
+            write(channels[topic], t, reading.to_json(), wall)
+            if name in sensors.with_extras:  # the sonar's LaserScan
+                for extra, form in sensors.extras(name, reading):
+                    write(channels[extra], t, form.to_json(), wall)
             if name in deliver:
                 repeat = faults.repeats(name) if faults is not None else 1
-                out.append(Delivery(name, reading, repeat))
+                out.append(_new(Delivery, (name, reading, repeat)))
         return out
 
     def final(self, t_ns: int) -> None:
