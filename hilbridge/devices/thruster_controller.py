@@ -75,9 +75,13 @@ class _ControllerBase(Device):
             self._log(t_ns, self.logic.handle(cmd, t_ns))
 
     def after_input(self, t_ns: int) -> None:
-        self._log(t_ns, self.logic.check_watchdog(t_ns))
+        happened = self.logic.check_watchdog(t_ns)  # every tick; most ticks nothing
+        if happened:
+            self._log(t_ns, happened)
 
     def emit(self, t_ns: int) -> None:
+        if not self._pending and t_ns < self._next_status_ns:
+            return  # most ticks: no round due and none under way (_next_report: None)
         report = self._next_report(t_ns)
         if report is not None:
             self.report(report, t_ns)
