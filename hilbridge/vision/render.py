@@ -160,7 +160,10 @@ class Renderer:
         self._pick = np.empty(shape, dtype=np.uint8)
         self._level = np.empty(shape, dtype=np.uint8)
         self._mask = np.empty(shape, dtype=bool)
+        self._step = np.empty(shape, dtype=np.uint8)
         self._rgb = np.empty((*shape, 3), dtype=np.float32) if self.color else self._mask
+        #: to_pixels' work arrays (DN, noise), by the radiance's shape
+        self._dn: dict[tuple[int, ...], tuple[F32, F32]] = {}
 
     # --- one eye ---------------------------------------------------------------------------
 
@@ -189,10 +192,14 @@ class Renderer:
         else:
             self._affine(*self._coefficients(g, seen[0]), out=w)
             pick.fill(seen[0])
+            # seen is ascending, so j exceeds every index in pick so far: max(pick, j·mask)
+            # is j where the plane is nearer and pick elsewhere (a masked copyto costs 20×)
+            mask, step = self._mask, self._step
             for j in seen[1:]:
                 self._affine(*self._coefficients(g, j), out=tmp)
-                np.greater(tmp, w, out=self._mask)
-                np.copyto(pick, np.uint8(j), where=self._mask)
+                np.greater(tmp, w, out=mask)
+                np.multiply(mask.view(np.uint8), np.uint8(j), out=step)
+                np.maximum(pick, step, out=pick)
                 np.maximum(w, tmp, out=w)
         np.maximum(w, MIN_INVERSE_DEPTH, out=w)
         depth = np.divide(1.0, w, out=b["depth"])
@@ -209,8 +216,8 @@ class Renderer:
             cv2.LUT(pick, t[q : q + 1], dst=lut[q])
         cu = self._coordinate(_U, depth, b["cu"])
         cv = self._coordinate(_V, depth, b["cv"])
-        cu -= np.floor(cu * self._inv_period) * self._period  # wrap into one period
-        cv -= np.floor(cv * self._inv_period) * self._period
+        self._wrap(cu)
+        self._wrap(cv)
         zhit = self._affine(float(r_wo[2, 0]), float(r_wo[2, 1]), float(r_wo[2, 2]), b["z"])
         zhit *= depth
         zhit += np.float32(o[2])
@@ -245,6 +252,13 @@ class Renderer:
             cv2.addWeighted(att, -bk, lit, 1.0, bk, dst=lit)
             out[..., ch] = lit
         return out
+
+    def _wrap(self, c: F32) -> None:
+        """c − ⌊c/P⌋·P in place: texel coordinates into one period."""
+        tmp = np.multiply(c, self._inv_period, out=self._b["tmp"])
+        np.floor(tmp, out=tmp)
+        tmp *= self._period
+        c -= tmp
 
     def _coordinate(self, q: int, depth: F32, out: F32) -> F32:
         """base + Z·(a·x + b·y + c) with the per-pixel a, b, c, base of table rows q…q+3."""
@@ -300,16 +314,23 @@ class Renderer:
     def to_pixels(self, radiance: F32, seq: int, eye: int) -> U8:
         """Radiance → 8-bit pixels: vignetting, exposure, read noise, rounding, clipping. An
         RGB image comes out in OpenCV's B, G, R order."""
-        gain = self._gain.reshape(self.shape)
-        dn = radiance * (gain[..., None] if radiance.ndim == 3 else gain)
+        color = radiance.ndim == 3
+        work = self._dn.get(radiance.shape)
+        if work is None:
+            work = self._dn[radiance.shape] = (np.empty_like(radiance), np.empty_like(radiance))
+        dn, noise = work
+        np.multiply(radiance, self._gain[..., None] if color else self._gain, out=dn)
         sigma = self.profile.noise_sigma_dn
         if sigma > 0:
-            noise = noise_rng(self.seed, seq, eye).standard_normal(dn.shape, dtype=np.float32)
-            dn += np.float32(sigma) * noise
-        np.clip(dn, 0.0, 255.0, out=dn)
+            noise_rng(self.seed, seq, eye).standard_normal(dn.shape, dtype=np.float32, out=noise)
+            noise *= np.float32(sigma)
+            dn += noise
+        np.maximum(dn, 0.0, out=dn)  # np.clip's own wrappers cost more than its pass
+        np.minimum(dn, 255.0, out=dn)
         dn += 0.5
-        out = dn.astype(np.uint8)
-        return np.ascontiguousarray(out[..., ::-1]) if out.ndim == 3 else out
+        out = np.empty(dn.shape, dtype=np.uint8)  # a new array: a Frame keeps it
+        np.copyto(out, dn[..., ::-1] if color else dn, casting="unsafe")
+        return out
 
     def render_pair(self, eta: ArrayLike, seq: int) -> tuple[U8, U8]:
         """Both eyes at pose ``eta`` (the same instant), frame ``seq``'s noise."""
