@@ -28,8 +28,22 @@ Target (issue 12): work p50 and p99 within 10 % of the run without, no more miss
 ``--no-camera`` and with the camera (the default bridge), each with the client above and, with
 the camera, an OpenCV client process reading the side-by-side stream with ``cv2.VideoCapture``
 (off the loop's processor, as onboard vision would run). Besides the tick's figures: the camera
-worker's CPU time per second of run, and what the client received.
+worker's CPU time per second of run, the client's, and what the client received.
 Target (issue 16): work p50 and p99 within 5 % of the run without, no more missed ticks.
+
+``--camera --camera-control``: the platform's share of that cost. Each pair gets a third run,
+the *control*: ``--no-camera`` as the run without, plus a dummy process on the helper
+processor (where the worker and the client run, off the loop's; at nice 10, as the worker)
+that burns the CPU fraction the worker and the client used together in the pair's run with
+the camera: a duty-cycled busy loop, ``--control-busy-ms`` of its CPU time busy (default
+1 ms) in every busy/fraction ms of the wall clock (``control_cpu_pct``: what it burned). The
+camera's own code never runs on the loop's processor, so what the control costs the tick is
+what any work of that size on the other processor costs it (shared caches and memory
+bandwidth, the hypervisor); with/control is the camera's share beyond that.
+The busy loop only spins (its few bytes stay in its core's cache); ``--control-touch-mb M``
+makes it sweep an M MB buffer instead, for a memory traffic like the renderer's (about 10 MB
+per frame at 320x240). The table shows without / control / with, the ratios with/without,
+with/control and control/without, and the missed ticks of with − control besides.
 
 ``--baseline DIR``: a speed guard. The same pairs, the "without" runs being another commit's
 work tree (``git worktree add DIR <commit>``) run on this interpreter (``PYTHONPATH=DIR``),
@@ -186,6 +200,27 @@ CAMERA_CLIENT = textwrap.dedent("""
 """)
 
 
+BURNER = textwrap.dedent("""
+    import sys, time
+    fraction, busy_s, seconds, touch_mb = (float(a) for a in sys.argv[1:5])
+    period_s = busy_s / max(fraction, 1e-3)
+    buf = None
+    if touch_mb > 0:
+        import numpy as np
+        buf = np.zeros(int(touch_mb * (1 << 20)) // 8)
+    t0 = next_start = time.monotonic()
+    while time.monotonic() - t0 < seconds:
+        # busy for busy_s of this thread's CPU time (not of the wall clock: on a loaded
+        # processor a spell by the wall clock would burn less than asked)
+        until, give_up = time.thread_time() + busy_s, time.monotonic() + 20 * busy_s
+        while time.thread_time() < until and time.monotonic() < give_up:
+            if buf is not None:
+                buf += 1.0  # one sweep of the buffer, read and written
+        next_start = max(next_start + period_s, time.monotonic() - period_s)  # no catching up
+        time.sleep(max(0.0, next_start - time.monotonic()))
+""")
+
+
 def cpu_seconds(pid: int) -> float:
     """utime + stime of a process so far (0 once it is gone)."""
     try:
@@ -243,8 +278,11 @@ def start_bridge(
     return emu, pin
 
 
-def compare_run(args: argparse.Namespace, tmp: Path, kind: str, on: bool) -> dict[str, float]:
-    """One run of a comparison (module docstring); its figures."""
+def compare_run(
+    args: argparse.Namespace, tmp: Path, kind: str, on: bool, burn: float | None = None
+) -> dict[str, float]:
+    """One run of a comparison (module docstring); its figures. ``burn``: the control's CPU
+    fraction for a dummy process on the helper processor (``--camera-control``)."""
     # --baseline: the "without" runs are the other checkout's code, on this interpreter
     code = args.baseline if kind == "baseline" and not on else REPO
     env = {**os.environ, "PYTHONPATH": str(code)}
@@ -281,9 +319,19 @@ def compare_run(args: argparse.Namespace, tmp: Path, kind: str, on: bool) -> dic
             text=True,
             preexec_fn=pin,
         )
+    burner = None
+    if burn is not None:
+        busy_s = getattr(args, "control_busy_ms", 1.0) / 1e3
+        touch = getattr(args, "control_touch_mb", 0.0)
+        burn_args = (burn, busy_s, args.seconds + 4, touch)
+        burner = subprocess.Popen(
+            [sys.executable, "-c", BURNER, *map(str, burn_args)],
+            env=env,
+            preexec_fn=helper_preexec(pin),
+        )
     rec = child_pid(emu.pid, "hilbridge.log.sink")
     cam = child_pid(emu.pid, "hilbridge.vision.worker")
-    rec_cpu = cam_cpu = 0.0
+    rec_cpu = cam_cpu = watch_cpu = burn_cpu = 0.0
     t0 = time.monotonic()
     client = subprocess.Popen(
         [sys.executable, "-c", CLIENT, str(ep_file), str(args.seconds)],
@@ -294,9 +342,14 @@ def compare_run(args: argparse.Namespace, tmp: Path, kind: str, on: bool) -> dic
     while emu.poll() is None:  # the helpers' CPU time, up to just before they end
         rec_cpu = max(rec_cpu, cpu_seconds(rec)) if rec else 0.0
         cam_cpu = max(cam_cpu, cpu_seconds(cam)) if cam else 0.0
+        watch_cpu = max(watch_cpu, cpu_seconds(watcher.pid)) if watcher else 0.0
+        burn_cpu = max(burn_cpu, cpu_seconds(burner.pid)) if burner else 0.0
         time.sleep(0.5)
     wall = time.monotonic() - t0
     client.wait()
+    if burner is not None:
+        burner.kill()
+        burner.wait()
     received = json.loads(watcher.communicate(timeout=60)[0] or "{}") if watcher else {}
     ticks = [m.data for m in open_log(mcap).iter_messages(["/runtime/ticks"])][1:-1]
     figures = {
@@ -315,8 +368,22 @@ def compare_run(args: argparse.Namespace, tmp: Path, kind: str, on: bool) -> dic
         figures["live_msgs_per_s"] = received.get("messages", 0) / wall
     elif kind == "camera":
         figures["camera_cpu_pct"] = 100 * cam_cpu / wall
+        figures["client_cpu_pct"] = 100 * watch_cpu / wall
         figures["client_frames_per_s"] = received.get("frames", 0) / wall
+    if burner is not None:
+        figures["control_cpu_pct"] = 100 * burn_cpu / wall
     return figures
+
+
+def helper_preexec(pin: Any) -> Any:
+    """``pin`` (off the loop's processor) and nice 10, as hilbridge run starts its helpers."""
+
+    def setup() -> None:
+        if pin is not None:
+            pin()
+        os.nice(10)
+
+    return setup
 
 
 #: each run's missed ticks per second, by id() of its figures (compare_run fills it)
@@ -357,44 +424,77 @@ def missed_difference(
 
 
 def compare(args: argparse.Namespace, kind: str, tolerance: float) -> None:
-    """Pairs of runs without and with ``kind``, interleaved; medians and ratios."""
+    """Pairs of runs without and with ``kind``, interleaved (with ``--camera-control``, a
+    control run after each pair); medians and ratios."""
     tmp = Path(args.out or tempfile.mkdtemp(prefix=f"hilbridge-bench-{kind}-"))
-    runs: dict[bool, list[dict[str, float]]] = {False: [], True: []}
-    label = {False: f"without {kind}", True: f"with {kind}"}
+    control = kind == "camera" and getattr(args, "camera_control", False)
+    modes = ["without", "with", *(["control"] if control else [])]
+    runs: dict[str, list[dict[str, float]]] = {m: [] for m in modes}
+    label = {"without": f"without {kind}", "with": f"with {kind}", "control": "control"}
     if kind == "baseline":
-        label = {False: f"baseline {args.baseline.name}"[:16], True: "this checkout"}
+        label.update({"without": f"baseline {args.baseline.name}"[:16], "with": "this checkout"})
     for i in range(args.pairs):
-        for on in (False, True):
-            r = compare_run(args, tmp / f"{i}{kind if on else 'plain'}", kind, on)
-            runs[on].append(r)
+        for mode in modes:
+            burn = None
+            if mode == "control":  # what the worker and the client used in this pair's run
+                last = runs["with"][-1]
+                burn = (last["camera_cpu_pct"] + last["client_cpu_pct"]) / 100
+            r = compare_run(
+                args, tmp / f"{i}{kind if mode == 'with' else mode}", kind, mode == "with", burn
+            )
+            runs[mode].append(r)
             print(
-                f"pair {i + 1} {label[on]:16s}: " + ", ".join(f"{k} {v:.1f}" for k, v in r.items()),
+                f"pair {i + 1} {label[mode]:16s}: "
+                + ", ".join(f"{k} {v:.1f}" for k, v in r.items()),
                 flush=True,
             )
-    keys = list(runs[True][0])
-    med = {on: {k: statistics.median(r.get(k, 0.0) for r in runs[on]) for k in keys}
-           for on in runs}  # fmt: skip
+    keys = list(dict.fromkeys(k for m in modes for k in runs[m][0]))
+    med = {m: {k: statistics.median(r.get(k, 0.0) for r in runs[m]) for k in keys} for m in modes}
     print(f"\nmedian of {args.pairs} runs of {args.seconds:.0f} s each:")
-    print(f"{'':20s} {label[False]:>16s} {label[True]:>16s} {'ratio':>7s}")
+    shown = ["without", *(["control"] if control else []), "with"]
+    ratios = [
+        ("with", "without"),
+        *([("with", "control"), ("control", "without")] if control else []),
+    ]
+    head = "".join(f" {label[m]:>16s}" for m in shown)
+    head += "".join(f" {f'{a}/{b}'[:15]:>15s}" if control else f" {'ratio':>7s}" for a, b in ratios)
+    print(f"{'':20s}{head}")
     for k in keys:
-        a, b = med[False][k], med[True][k]
-        ratio = f"{b / a:7.3f}" if a else "      -"
-        print(f"{k:20s} {a:16.1f} {b:16.1f} {ratio}")
-    point, lo, hi = missed_difference(
-        [per_second[id(r)] for r in runs[False]], [per_second[id(r)] for r in runs[True]]
-    )
-    print(
-        f"missed ticks per minute, {label[True]} − {label[False]}: {point:+.1f} "
-        f"(95 % interval {lo:+.1f} to {hi:+.1f}; blocks of {BLOCK_S} s bootstrapped)"
-    )
+        row = "".join(f" {med[m][k]:16.1f}" for m in shown)
+        for a, b in ratios:
+            width = 15 if control else 7
+            row += f" {med[a][k] / med[b][k]:{width}.3f}" if med[b][k] else f" {'-':>{width}s}"
+        print(f"{k:20s}{row}")
+    pairs_missed = [("with", "without"), *([("with", "control")] if control else [])]
+    lows = {}
+    for a, b in pairs_missed:
+        point, lo, hi = missed_difference(
+            [per_second[id(r)] for r in runs[b]], [per_second[id(r)] for r in runs[a]]
+        )
+        lows[(a, b)] = lo
+        print(
+            f"missed ticks per minute, {label[a]} − {label[b]}: {point:+.1f} "
+            f"(95 % interval {lo:+.1f} to {hi:+.1f}; blocks of {BLOCK_S} s bootstrapped)"
+        )
     work_ok = (
-        med[True]["work_p50_us"] <= (1 + tolerance) * med[False]["work_p50_us"]
-        and med[True]["work_p99_us"] <= (1 + tolerance) * med[False]["work_p99_us"]
+        med["with"]["work_p50_us"] <= (1 + tolerance) * med["without"]["work_p50_us"]
+        and med["with"]["work_p99_us"] <= (1 + tolerance) * med["without"]["work_p99_us"]
     )
     print(
         f"target: work p50/p99 within {100 * tolerance:.0f} %: {'met' if work_ok else 'NOT met'}; "
-        f"no more missed ticks (not significantly more): {'met' if lo <= 0 else 'NOT met'}"
+        f"no more missed ticks (not significantly more): "
+        f"{'met' if lows[('with', 'without')] <= 0 else 'NOT met'}"
     )
+    if control:
+        beyond = (
+            med["with"]["work_p50_us"] <= (1 + tolerance) * med["control"]["work_p50_us"]
+            and med["with"]["work_p99_us"] <= (1 + tolerance) * med["control"]["work_p99_us"]
+        )
+        print(
+            f"the camera beyond the platform's share (with/control): work p50/p99 within "
+            f"{100 * tolerance:.0f} %: {'yes' if beyond else 'no'}; missed ticks not "
+            f"significantly more: {'yes' if lows[('with', 'control')] <= 0 else 'no'}"
+        )
 
 
 def poisson_interval(k: int) -> tuple[float, float]:
@@ -593,6 +693,21 @@ def main() -> None:
     ap.add_argument("--run-args", default="", help="--baseline: options of this side's run")
     ap.add_argument("--baseline-run-args", default="", help="--baseline: the baseline's")
     ap.add_argument("--pairs", type=int, default=3, help="--foxglove, --camera, --baseline: pairs")
+    ap.add_argument(
+        "--camera-control",
+        action="store_true",
+        help="--camera: a third run per pair, without the camera and with a dummy process "
+        "burning the worker's and the client's CPU on their processor (module docstring)",
+    )
+    ap.add_argument(
+        "--control-busy-ms", type=float, default=1.0, help="--camera-control: each busy spell"
+    )
+    ap.add_argument(
+        "--control-touch-mb",
+        type=float,
+        default=0.0,
+        help="--camera-control: sweep a buffer of this size while busy (0: spin)",
+    )
     ap.add_argument(
         "--against-platform",
         action="store_true",
