@@ -17,7 +17,9 @@ each client has a thread of its own that waits for the next frame and sends the 
 its socket's send buffer holds about one part (not the megabytes Linux would grow it to), so
 a slow client skips frames (counted) instead of reading old ones; one that does not read at
 all is dropped after ``send_timeout_s``. JPEG encoding happens once per frame and kind (left,
-right, pair), by the renderer for the kinds that have clients, else on demand.
+right, pair), by the renderer for the kinds that have clients, else on demand; so does the
+rendering itself: a frame that no client waits for and the log does not take is published
+deferred (:meth:`Frame.deferred`) and rendered only if a snapshot or a late client asks for it.
 """
 
 from __future__ import annotations
@@ -45,33 +47,70 @@ MODEL_TIME_HEADER: Final = "X-Model-Time-Ns"
 _MIN_SEND_BUFFER: Final = 16 * 1024
 
 
+U8 = NDArray[np.uint8]
+
+
 class Frame:
-    """One stereo frame: both eyes' pixels, their JPEGs made once on first use."""
+    """One stereo frame: both eyes' pixels, their JPEGs made once on first use. A *deferred*
+    frame (:meth:`deferred`) has only its pose's render: the pixels are made when something
+    first asks for them (a client, a snapshot, the log), so a frame nobody takes costs
+    nothing; a frame's pixels depend only on its pose, sequence number and seed, so they are
+    the same whenever they are made."""
 
-    __slots__ = ("_jpeg", "_lock", "left", "quality", "right", "seq", "t_ns")
+    __slots__ = ("_jpeg", "_left", "_lock", "_render", "_right", "quality", "seq", "t_ns")
 
-    def __init__(
-        self, seq: int, t_ns: int, left: NDArray[np.uint8], right: NDArray[np.uint8], quality: int
-    ) -> None:
+    def __init__(self, seq: int, t_ns: int, left: U8, right: U8, quality: int) -> None:
         self.seq, self.t_ns = seq, t_ns
-        self.left, self.right = left, right
+        self._left, self._right = left, right
+        self._render: Callable[[], tuple[U8, U8]] | None = None
         self.quality = quality
         self._jpeg: dict[str, bytes] = {}
         self._lock = threading.Lock()
+
+    @classmethod
+    def deferred(
+        cls, seq: int, t_ns: int, render: Callable[[], tuple[U8, U8]], quality: int
+    ) -> Frame:
+        """A frame whose pixels ``render()`` makes on first use (once, whichever thread
+        asks first)."""
+        empty = np.empty((0, 0), dtype=np.uint8)
+        frame = cls(seq, t_ns, empty, empty, quality)
+        frame._render = render
+        return frame
+
+    @property
+    def rendered(self) -> bool:
+        """Whether the pixels are made."""
+        return self._render is None
+
+    def pixels(self) -> tuple[U8, U8]:
+        """Both eyes' pixels, rendered now if they are not yet."""
+        if self._render is not None:
+            with self._lock:
+                if self._render is not None:
+                    self._left, self._right = self._render()
+                    self._render = None
+        return self._left, self._right
+
+    @property
+    def left(self) -> U8:
+        return self.pixels()[0]
+
+    @property
+    def right(self) -> U8:
+        return self.pixels()[1]
 
     def jpeg(self, kind: str) -> bytes:
         """The JPEG of ``kind`` (left, right or pair), encoded on the first call."""
         data = self._jpeg.get(kind)
         if data is None:
+            left, right = self.pixels()
             with self._lock:
                 data = self._jpeg.get(kind)
                 if data is None:
-                    image = {
-                        "left": self.left,
-                        "right": self.right,
-                    }.get(kind)
+                    image = {"left": left, "right": right}.get(kind)
                     if image is None:
-                        image = np.hstack((self.left, self.right))
+                        image = np.hstack((left, right))
                     ok, buf = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, self.quality])
                     if not ok:  # pragma: no cover - libjpeg does not fail on 8-bit images
                         raise RuntimeError("JPEG encoding failed")

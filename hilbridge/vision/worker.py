@@ -8,6 +8,12 @@ rendered before the next pose arrived was not ready in time); the emulator never
 EOF on stdin (the emulator closed it, or died) ends the worker. SIGINT is ignored (Ctrl-C
 reaches the whole process group, and the emulator decides when the run ends); SIGTERM ends it.
 
+**Only what is taken is rendered.** A frame is rendered at once (and JPEG-encoded for the
+streams that have clients) when a stream has a client or the log takes it; else it is
+published deferred, its pixels made only if a snapshot or a client that has just connected
+asks for it (:meth:`hilbridge.vision.mjpeg.Frame.deferred`). A camera nobody watches costs
+the log's rate of renders, not the frame rate's; the pixels are the same either way.
+
 **Out.** The MJPEG server (:mod:`hilbridge.vision.mjpeg`); with ``--log-fd FD`` (a side input
 of the recorder process, :mod:`hilbridge.log.side`) a ``foxglove.CompressedImage`` and a
 ``foxglove.CameraCalibration`` per eye every ``1/log_rate_hz`` of model time
@@ -27,6 +33,7 @@ import os
 import select
 import signal
 import sys
+import threading
 import time
 import warnings
 from collections import deque
@@ -42,7 +49,7 @@ from hilbridge.vision import log_messages as lm
 from hilbridge.vision.camera import EYES, FRAME_IDS, StereoRig
 from hilbridge.vision.mjpeg import Frame, FrameHub, MjpegServer
 from hilbridge.vision.poses import PoseRecord, PoseSplitter
-from hilbridge.vision.render import Renderer
+from hilbridge.vision.render import U8, Renderer
 from hilbridge.vision.spec import CameraSpec
 from hilbridge.vision.texture import build_atlas
 
@@ -76,6 +83,8 @@ class Worker:
         self._next_log_ns = 0
         self._channels: dict[str, int] = {}
         self.frames = 0
+        self.rendered = 0
+        self._render_lock = threading.Lock()
         self.dropped_stale = 0
         self.late = 0
         self.logged = 0
@@ -98,9 +107,15 @@ class Worker:
                 stereo_calibration_topic(eye), lm.CALIBRATION_SCHEMA_NAME
             )
 
+    def _log_due(self, t_ns: int) -> bool:
+        """Whether the log takes the frame of model time ``t_ns``."""
+        return (
+            self.link is not None and self.log_period_ns is not None and t_ns >= self._next_log_ns
+        )
+
     def _log(self, frame: Frame) -> None:
         link, period = self.link, self.log_period_ns
-        if link is None or period is None or frame.t_ns < self._next_log_ns:
+        if link is None or period is None or not self._log_due(frame.t_ns):
             return
         self._next_log_ns = (frame.t_ns // period + 1) * period
         now = time.time_ns()
@@ -121,35 +136,55 @@ class Worker:
 
     # --- the loop --------------------------------------------------------------------------
 
+    def _render_pair(self, eta: tuple[float, ...], seq: int) -> tuple[U8, U8]:
+        """Both eyes, on whichever thread asks first (the renderer's work arrays are shared:
+        one render at a time)."""
+        with self._render_lock:
+            pair = self.renderer.render_pair(eta, seq)
+            self.rendered += 1
+        return pair
+
     def render(self, pose: PoseRecord) -> Frame:
+        """The frame of ``pose``: rendered, and encoded for the streams that have clients,
+        if a client waits for it or the log takes it; else deferred (its pixels made if a
+        snapshot or a client asks for it later; module docstring)."""
         t0 = time.perf_counter()
-        left, right = self.renderer.render_pair(pose.eta, pose.seq)
-        frame = Frame(pose.seq, pose.t_ns, left, right, self.spec.profile.jpeg_quality)
-        for kind in self.hub.wanted():  # encode what clients wait for, here and once
+        eta, seq = pose.eta, pose.seq
+        frame = Frame.deferred(
+            seq, pose.t_ns, lambda: self._render_pair(eta, seq), self.spec.profile.jpeg_quality
+        )
+        wanted = self.hub.wanted()
+        if not wanted and not self._log_due(pose.t_ns):
+            return frame
+        for kind in wanted:  # encode what clients wait for, here and once
             frame.jpeg(kind)
+        frame.pixels()  # rendered here, not on a client's thread
         self._render_ms.append((time.perf_counter() - t0) * 1e3)
         return frame
 
     def step(self, pose: PoseRecord) -> None:
         frame = self.render(pose)
         self.hub.publish(frame)
-        done_ns = time.monotonic_ns()
-        self._latency_ms.append((done_ns - pose.offered_ns) / 1e6)
-        if done_ns - pose.offered_ns > self.period_ns:
-            self.late += 1
+        if frame.rendered:  # a deferred frame has no render time to be late by
+            done_ns = time.monotonic_ns()
+            self._latency_ms.append((done_ns - pose.offered_ns) / 1e6)
+            if done_ns - pose.offered_ns > self.period_ns:
+                self.late += 1
         self.frames += 1
         self.last_seq, self.last_t_ns = pose.seq, pose.t_ns
         self._log(frame)
 
     def counters(self) -> dict[str, Any]:
-        """What the worker did: frames rendered, poses dropped (superseded before they were
-        rendered), frames ready later than one period after their pose was offered, frames
-        logged, the log's drops, render + encode time and offer → published latency (ms,
-        p50/p99 over the last frames), and per stream its clients, parts sent and frames
-        skipped by slow clients."""
+        """What the worker did: frames made (published, rendered or deferred), of them
+        rendered (the others nobody watched or logged), poses dropped (superseded before
+        their frame was made), frames ready later than one period after their pose was
+        offered, frames logged, the log's drops, render + encode time and offer → published
+        latency (ms, p50/p99 over the last frames rendered at once), and per stream its
+        clients, parts sent and frames skipped by slow clients."""
         link = self.link
         return {
             "frames": self.frames,
+            "rendered": self.rendered,
             "dropped_stale": self.dropped_stale,
             "late": self.late,
             "last_seq": self.last_seq,
@@ -230,8 +265,9 @@ class Worker:
             self.link.event(
                 self.last_t_ns,
                 LogLevel.INFO,
-                f"camera: {c['frames']} frames rendered, {c['dropped_stale']} dropped (not ready "
-                f"in time), {c['late']} late, {c['logged_frames']} logged, render+encode p50 "
+                f"camera: {c['frames']} frames made, {c['dropped_stale']} dropped (not ready "
+                f"in time), {c['late']} late, {c['logged_frames']} logged, {c['rendered']} "
+                f"rendered (the others nobody watched nor logged), render+encode p50 "
                 f"{c['render_ms_p50']:.1f} ms p99 {c['render_ms_p99']:.1f} ms",
                 "camera",
             )

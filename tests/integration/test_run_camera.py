@@ -222,7 +222,7 @@ def test_frames_are_logged_at_the_nominal_period_in_the_truths_model_time(
     assert set(left) <= truth_times and left[0] == 0
     (closed,) = [e for e in events if e.startswith("camera: closed: poses")]
     assert f"offered {FRAMES_DUE}, dropped_busy 0, missed 0" in closed
-    (end,) = [e for e in events if e.startswith("camera: ") and "frames rendered" in e]
+    (end,) = [e for e in events if e.startswith("camera: ") and "frames made" in e]
     rendered, dropped = (int(x) for x in (end.split()[1], end.split()[4]))
     assert rendered == len(left) and rendered + dropped == FRAMES_DUE, end
 

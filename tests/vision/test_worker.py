@@ -85,6 +85,33 @@ def test_the_worker_serves_calibration_snapshots_and_an_index_on_loopback() -> N
         assert listening == [f"0100007F:{ep['port']:04X}"]
 
 
+def test_a_camera_nobody_watches_renders_only_what_is_asked_and_the_same_pixels() -> None:
+    """No client and no log: frames are published deferred, none rendered; a snapshot then
+    renders its frame, the very JPEG an eager render of that pose and sequence gives."""
+    from tests.vision.helpers import renderer
+
+    pose = _turning(0.2)
+    with driven_camera(_spec(seed=4), pose) as cam:
+        deadline = time.monotonic() + 60
+        while cam.counters().get("frames", 0) < 10:
+            assert time.monotonic() < deadline, cam.counters()
+            time.sleep(0.05)
+        c = cam.counters()
+        assert c["frames"] >= 10 and c["rendered"] == 0 and c["errors"] == 0, c
+        status, headers, body = _get(cam.endpoint()["snapshots"]["left"])
+        assert status == 200
+        seq, t_ns = int(headers["X-Frame-Sequence"]), int(headers["X-Model-Time-Ns"])
+        deadline = time.monotonic() + 10
+        while cam.counters()["rendered"] < 1:  # the status line after the snapshot
+            assert time.monotonic() < deadline, cam.counters()
+            time.sleep(0.05)
+        rendered = cam.counters()["rendered"]
+    assert 1 <= rendered <= 2  # the snapshot's frame (and one more if it raced a new frame)
+    left, _ = renderer(SHIPPED, seed=4).render_pair(pose(t_ns), seq)
+    ok, eager = cv2.imencode(".jpg", left, [cv2.IMWRITE_JPEG_QUALITY, SHIPPED.jpeg_quality])
+    assert ok and body == eager.tobytes()
+
+
 def test_videocapture_reads_every_stream_and_sees_the_vehicle_turn() -> None:
     """cv2.VideoCapture opens the side-by-side and both eyes' streams; over several seconds
     the image moves left frame after frame as the vehicle yaws to starboard."""
@@ -257,7 +284,7 @@ def test_the_worker_logs_both_cameras_in_model_time(tmp_path: Path) -> None:
             for _, c, m in make_reader(f).iter_messages(topics=["/events"])
         ]
     assert any(n.startswith("camera: serving http://127.0.0.1:") for n in notes)
-    assert any("frames rendered" in n for n in notes)
+    assert any("frames made" in n for n in notes)
 
 
 def test_the_same_seed_gives_the_same_frames_in_fast_clock_runs(tmp_path: Path) -> None:
