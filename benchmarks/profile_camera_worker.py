@@ -5,10 +5,12 @@ the side-by-side stream), optionally under cProfile, every thread profiled.
     python benchmarks/profile_camera_worker.py [--seconds 30] [--no-cprofile] [--top 25]
                                                [--stream pair] [--clients 1] [--out FILE]
 
-Prints the worker's CPU per second of run (% of a core; all its threads, and the main thread,
-the render loop, apart), its CPU per frame, then (with cProfile) the functions by their own
-time, the threads' profiles merged. cProfile's overhead inflates the CPU figures: take them
-from a ``--no-cprofile`` run. The figures mean something only on a quiet machine.
+``--code DIR`` runs another checkout's worker (``git archive <commit> | tar -x -C DIR``),
+for a before/after. Prints the worker's CPU per second of run (% of a core; all its threads,
+and the main thread, the render loop, apart), its CPU per frame, then (with cProfile) the
+functions by their own time, the threads' profiles merged, in each thread's CPU time.
+cProfile's overhead inflates the CPU figures: take them from a ``--no-cprofile`` run. The
+figures mean something only on a quiet machine.
 """
 
 from __future__ import annotations
@@ -38,13 +40,13 @@ from hilbridge.vision.spec import CameraSpec  # noqa: E402
 
 #: the worker's main() under cProfile, each thread with a profile of its own, merged at exit
 PROFILED_WORKER = textwrap.dedent("""
-    import cProfile, pstats, sys, threading
+    import cProfile, pstats, sys, threading, time
     from hilbridge.vision import worker
     out, argv = sys.argv[1], sys.argv[2:]
     profiles = []
     run = threading.Thread.run
     def profiled_run(self):
-        p = cProfile.Profile()
+        p = cProfile.Profile(time.thread_time)
         profiles.append(p)
         p.enable()
         try:
@@ -52,7 +54,7 @@ PROFILED_WORKER = textwrap.dedent("""
         finally:
             p.disable()
     threading.Thread.run = profiled_run
-    main = cProfile.Profile()
+    main = cProfile.Profile(time.thread_time)
     main.enable()
     try:
         rc = worker.main(argv)
@@ -113,6 +115,13 @@ def main() -> None:
     ap.add_argument("--stream", default="pair", choices=("left", "right", "pair"))
     ap.add_argument("--clients", type=int, default=1)
     ap.add_argument("--out", default=None, help="keep the pstats file here")
+    ap.add_argument(
+        "--code",
+        type=Path,
+        default=REPO,
+        help="run the worker of this checkout (e.g. another commit's `git archive`), for a "
+        "before/after",
+    )
     args = ap.parse_args()
 
     env = load_environment_profile("dsto_tank")
@@ -137,7 +146,8 @@ def main() -> None:
             stdout=subprocess.PIPE,
             pass_fds=(log_fd,),
             preexec_fn=helpers,
-            cwd=REPO,
+            cwd=args.code,
+            env={**os.environ, "PYTHONPATH": str(args.code)},
         )
         link.release_side_input("camera")
         assert proc.stdin is not None and proc.stdout is not None

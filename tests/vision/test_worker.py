@@ -107,9 +107,8 @@ def test_a_camera_nobody_watches_renders_only_what_is_asked_and_the_same_pixels(
             time.sleep(0.05)
         rendered = cam.counters()["rendered"]
     assert 1 <= rendered <= 2  # the snapshot's frame (and one more if it raced a new frame)
-    left, _ = renderer(SHIPPED, seed=4).render_pair(pose(t_ns), seq)
-    ok, eager = cv2.imencode(".jpg", left, [cv2.IMWRITE_JPEG_QUALITY, SHIPPED.jpeg_quality])
-    assert ok and body == eager.tobytes()
+    left, right = renderer(SHIPPED, seed=4).render_pair(pose(t_ns), seq)
+    assert body == Frame(seq, t_ns, left, right, SHIPPED.jpeg_quality).jpeg("left")
 
 
 def test_videocapture_reads_every_stream_and_sees_the_vehicle_turn() -> None:
