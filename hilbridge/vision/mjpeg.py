@@ -17,7 +17,11 @@ each client has a thread of its own that waits for the next frame and sends the 
 its socket's send buffer holds about one part (not the megabytes Linux would grow it to), so
 a slow client skips frames (counted) instead of reading old ones; one that does not read at
 all is dropped after ``send_timeout_s``. JPEG encoding happens once per frame and kind (left,
-right, pair), by the renderer for the kinds that have clients, else on demand.
+right, pair; the pair joined from the eyes' JPEGs when one is made already,
+:mod:`hilbridge.vision.jpeg_join`), by the renderer for the kinds that have clients, else on
+demand; so does the
+rendering itself: a frame that no client waits for and the log does not take is published
+deferred (:meth:`Frame.deferred`) and rendered only if a snapshot or a late client asks for it.
 """
 
 from __future__ import annotations
@@ -35,6 +39,8 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from hilbridge.vision.jpeg_join import restart_interval, side_by_side
+
 #: the streams and snapshots
 KINDS: Final = ("left", "right", "pair")
 BOUNDARY: Final = "hilbridgeframe"
@@ -45,39 +51,98 @@ MODEL_TIME_HEADER: Final = "X-Model-Time-Ns"
 _MIN_SEND_BUFFER: Final = 16 * 1024
 
 
+U8 = NDArray[np.uint8]
+
+
 class Frame:
-    """One stereo frame: both eyes' pixels, their JPEGs made once on first use."""
+    """One stereo frame: both eyes' pixels, their JPEGs made once on first use. A *deferred*
+    frame (:meth:`deferred`) has only its pose's render: the pixels are made when something
+    first asks for them (a client, a snapshot, the log), so a frame nobody takes costs
+    nothing; a frame's pixels depend only on its pose, sequence number and seed, so they are
+    the same whenever they are made."""
 
-    __slots__ = ("_jpeg", "_lock", "left", "quality", "right", "seq", "t_ns")
+    __slots__ = ("_jpeg", "_left", "_lock", "_render", "_right", "quality", "seq", "t_ns")
 
-    def __init__(
-        self, seq: int, t_ns: int, left: NDArray[np.uint8], right: NDArray[np.uint8], quality: int
-    ) -> None:
+    def __init__(self, seq: int, t_ns: int, left: U8, right: U8, quality: int) -> None:
         self.seq, self.t_ns = seq, t_ns
-        self.left, self.right = left, right
+        self._left, self._right = left, right
+        self._render: Callable[[], tuple[U8, U8]] | None = None
         self.quality = quality
         self._jpeg: dict[str, bytes] = {}
         self._lock = threading.Lock()
+
+    @classmethod
+    def deferred(
+        cls, seq: int, t_ns: int, render: Callable[[], tuple[U8, U8]], quality: int
+    ) -> Frame:
+        """A frame whose pixels ``render()`` makes on first use (once, whichever thread
+        asks first)."""
+        empty = np.empty((0, 0), dtype=np.uint8)
+        frame = cls(seq, t_ns, empty, empty, quality)
+        frame._render = render
+        return frame
+
+    @property
+    def rendered(self) -> bool:
+        """Whether the pixels are made."""
+        return self._render is None
+
+    def pixels(self) -> tuple[U8, U8]:
+        """Both eyes' pixels, rendered now if they are not yet."""
+        if self._render is not None:
+            with self._lock:
+                if self._render is not None:
+                    self._left, self._right = self._render()
+                    self._render = None
+        return self._left, self._right
+
+    @property
+    def left(self) -> U8:
+        return self.pixels()[0]
+
+    @property
+    def right(self) -> U8:
+        return self.pixels()[1]
 
     def jpeg(self, kind: str) -> bytes:
         """The JPEG of ``kind`` (left, right or pair), encoded on the first call."""
         data = self._jpeg.get(kind)
         if data is None:
+            left, right = self.pixels()
             with self._lock:
                 data = self._jpeg.get(kind)
                 if data is None:
-                    image = {
-                        "left": self.left,
-                        "right": self.right,
-                    }.get(kind)
-                    if image is None:
-                        image = np.hstack((self.left, self.right))
-                    ok, buf = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, self.quality])
-                    if not ok:  # pragma: no cover - libjpeg does not fail on 8-bit images
-                        raise RuntimeError("JPEG encoding failed")
-                    data = buf.tobytes()
+                    data = self._encode(kind, left, right)
                     self._jpeg[kind] = data
         return data
+
+    def _encode(self, kind: str, left: U8, right: U8) -> bytes:
+        """An eye is encoded with one restart interval per MCU row, so that the pair can be
+        joined from the eyes' JPEGs (:mod:`hilbridge.vision.jpeg_join`) when one of them is
+        made already (the other then costs half a pair's encoding, the join a quarter);
+        else, or when the layout does not allow it, the pair is encoded itself."""
+        if kind == "pair":
+            have = [e for e in ("left", "right") if e in self._jpeg]
+            if have:
+                for eye in {"left", "right"} - set(have):
+                    self._jpeg[eye] = self._encode(eye, left, right)
+                joined = side_by_side(self._jpeg["left"], self._jpeg["right"])
+                if joined is not None:
+                    return joined
+            return _imencode(np.hstack((left, right)), self.quality)
+        image = left if kind == "left" else right
+        channels = 1 if image.ndim == 2 else image.shape[2]
+        return _imencode(image, self.quality, restart_interval(image.shape[1], channels))
+
+
+def _imencode(image: U8, quality: int, restart_mcus: int = 0) -> bytes:
+    params = [cv2.IMWRITE_JPEG_QUALITY, quality]
+    if restart_mcus:
+        params += [cv2.IMWRITE_JPEG_RST_INTERVAL, restart_mcus]
+    ok, buf = cv2.imencode(".jpg", image, params)
+    if not ok:  # pragma: no cover - libjpeg does not fail on 8-bit images
+        raise RuntimeError("JPEG encoding failed")
+    return bytes(buf.tobytes())
 
 
 @dataclass
