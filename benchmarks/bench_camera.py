@@ -5,9 +5,8 @@
 
 1. **Render + encode** per stereo pair, in this process on one core (``cv2.setNumThreads(1)``),
    at 320×240 and 640×480, the tank seen from a moving pose: the renderer (both eyes), the two
-   eyes' JPEGs and the side-by-side JPEG (joined from them: jpeg_join); p50 and p99 of wall
-   time, and the mean CPU time (target: a 320×240 pair in ≤ 20 ms on one core, under a
-   quarter of a core at 10 Hz).
+   eyes' JPEGs and the side-by-side JPEG; p50 and p99 of wall time, and the mean CPU time
+   (target: a 320×240 pair in ≤ 20 ms on one core, under a quarter of a core at 10 Hz).
 2. **A live run** of ``--seconds`` at 10 Hz: the worker process (``StereoCamera``) fed as a
    1 kHz emulator would, its frames logged through a recorder's side input into a real MCAP,
    clients reading the left and the side-by-side streams. Latency from the pose's model time
