@@ -17,9 +17,7 @@ each client has a thread of its own that waits for the next frame and sends the 
 its socket's send buffer holds about one part (not the megabytes Linux would grow it to), so
 a slow client skips frames (counted) instead of reading old ones; one that does not read at
 all is dropped after ``send_timeout_s``. JPEG encoding happens once per frame and kind (left,
-right, pair; the pair joined from the eyes' JPEGs when one is made already,
-:mod:`hilbridge.vision.jpeg_join`), by the renderer for the kinds that have clients, else on
-demand; so does the
+right, pair), by the renderer for the kinds that have clients, else on demand; so does the
 rendering itself: a frame that no client waits for and the log does not take is published
 deferred (:meth:`Frame.deferred`) and rendered only if a snapshot or a late client asks for it.
 """
@@ -38,8 +36,6 @@ from typing import Any, Final
 import cv2
 import numpy as np
 from numpy.typing import NDArray
-
-from hilbridge.vision.jpeg_join import restart_interval, side_by_side
 
 #: the streams and snapshots
 KINDS: Final = ("left", "right", "pair")
@@ -112,37 +108,15 @@ class Frame:
             with self._lock:
                 data = self._jpeg.get(kind)
                 if data is None:
-                    data = self._encode(kind, left, right)
+                    image = {"left": left, "right": right}.get(kind)
+                    if image is None:
+                        image = np.hstack((left, right))
+                    ok, buf = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, self.quality])
+                    if not ok:  # pragma: no cover - libjpeg does not fail on 8-bit images
+                        raise RuntimeError("JPEG encoding failed")
+                    data = buf.tobytes()
                     self._jpeg[kind] = data
         return data
-
-    def _encode(self, kind: str, left: U8, right: U8) -> bytes:
-        """An eye is encoded with one restart interval per MCU row, so that the pair can be
-        joined from the eyes' JPEGs (:mod:`hilbridge.vision.jpeg_join`) when one of them is
-        made already (the other then costs half a pair's encoding, the join a quarter);
-        else, or when the layout does not allow it, the pair is encoded itself."""
-        if kind == "pair":
-            have = [e for e in ("left", "right") if e in self._jpeg]
-            if have:
-                for eye in {"left", "right"} - set(have):
-                    self._jpeg[eye] = self._encode(eye, left, right)
-                joined = side_by_side(self._jpeg["left"], self._jpeg["right"])
-                if joined is not None:
-                    return joined
-            return _imencode(np.hstack((left, right)), self.quality)
-        image = left if kind == "left" else right
-        channels = 1 if image.ndim == 2 else image.shape[2]
-        return _imencode(image, self.quality, restart_interval(image.shape[1], channels))
-
-
-def _imencode(image: U8, quality: int, restart_mcus: int = 0) -> bytes:
-    params = [cv2.IMWRITE_JPEG_QUALITY, quality]
-    if restart_mcus:
-        params += [cv2.IMWRITE_JPEG_RST_INTERVAL, restart_mcus]
-    ok, buf = cv2.imencode(".jpg", image, params)
-    if not ok:  # pragma: no cover - libjpeg does not fail on 8-bit images
-        raise RuntimeError("JPEG encoding failed")
-    return bytes(buf.tobytes())
 
 
 @dataclass

@@ -154,11 +154,9 @@ class Worker:
             seq, pose.t_ns, lambda: self._render_pair(eta, seq), self.spec.profile.jpeg_quality
         )
         wanted = self.hub.wanted()
-        if self._log_due(pose.t_ns):  # the log's eyes first: the pair is joined from them
-            wanted = ["left", "right", *(k for k in wanted if k not in ("left", "right"))]
-        if not wanted:
+        if not wanted and not self._log_due(pose.t_ns):
             return frame
-        for kind in wanted:  # encode what clients wait for (and the log), here and once
+        for kind in wanted:  # encode what clients wait for, here and once
             frame.jpeg(kind)
         frame.pixels()  # rendered here, not on a client's thread
         self._render_ms.append((time.perf_counter() - t0) * 1e3)
