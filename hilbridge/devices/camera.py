@@ -78,8 +78,8 @@ class CameraDevice(Device):
 
     def counters(self) -> dict[str, int]:
         """Poses offered, not taken by a busy worker, frame deadlines the loop missed, and the
-        worker's latest whole-number counters (frames rendered, dropped as not ready in
-        time, late, logged, …: :meth:`hilbridge.vision.worker.Worker.counters`)."""
+        worker's latest whole-number counters (frames made and of them rendered, dropped as not
+        ready in time, late, logged, …: :meth:`hilbridge.vision.worker.Worker.counters`)."""
         got = self.camera.counters()
         out = {k: v for k, v in got.items() if type(v) is int}
         return {**self.counts, **out}
