@@ -88,6 +88,8 @@ REST_WINDOW_S: Final = 1.0
 
 #: the window of the vehicle clock's lower envelope (s)
 CLOCK_WINDOW_S: Final = 0.05
+#: a fixed-rate sensor's grid is put on this percentile of its samples' lateness
+LATE_FLOOR_PERCENTILE: Final = 2.0
 
 _SETPOINT = re.compile(r"THRUSTER_(\d+)_SETPOINT")
 _DEG = math.pi / 180.0
@@ -520,7 +522,10 @@ def regular_times(t: Array) -> Array:
     under half a period never miscounts and which skips a gap by the samples it lost; a and b
     are fitted by least squares on a growing stretch of the samples (a first period from the
     median spacing would miscount a long run by its error times the samples), the samples off
-    the line by more than four median deviations left out.
+    the line by more than four median deviations left out. The line is then lowered onto the
+    earliest of them (the 2nd percentile of the residuals): a sentence is only ever read late,
+    so the least-squares line runs a reader's typical lateness behind the sensor — 8 ms on a
+    loaded host, where the ADXL202's clock takes the lower envelope as well.
     """
     period = float(np.median(np.diff(t)))
     if not period > 0 or len(t) < 10:
@@ -536,7 +541,9 @@ def regular_times(t: Array) -> Array:
             mad = float(np.median(np.abs(r[keep] - np.median(r[keep])))) or period * 1e-6
             keep &= np.abs(r - np.median(r[keep])) <= 4.0 * 1.4826 * mad
         if n == len(t):
-            fitted = a + b * np.round((t - a) / b)
+            k = np.round((t - a) / b)
+            a += float(np.percentile((t - (a + b * k))[keep], LATE_FLOOR_PERCENTILE))
+            fitted = a + b * k
             # a scatter of an eighth of a period or more: the grid is not to be trusted
             spread = float(np.median(np.abs(t - fitted)))
             return np.asarray(fitted if spread < period / 8 else t, dtype=float)
