@@ -29,7 +29,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-import numpy as np  # noqa: E402
+from bench_camera import pose  # noqa: E402  (the same poses as bench_camera's renders)
 
 from hilbridge.log.sink import RecorderLink  # noqa: E402
 from hilbridge.model.boundaries import Boundaries  # noqa: E402
@@ -80,18 +80,6 @@ CLIENT = textwrap.dedent("""
         if not ok:
             break
 """)
-
-
-def pose(t_s: float) -> tuple[float, ...]:
-    """Mid-tank, turning and bobbing (as bench_camera.py)."""
-    return (
-        2.0 + 0.5 * np.sin(0.3 * t_s),
-        0.3 * np.cos(0.2 * t_s),
-        3.0 + 0.5 * np.sin(0.5 * t_s),
-        0.05 * np.sin(t_s),
-        0.1 * np.sin(0.7 * t_s),
-        0.4 * t_s,
-    )
 
 
 def thread_cpu(pid: int) -> dict[int, float]:
