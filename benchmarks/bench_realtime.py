@@ -476,20 +476,21 @@ def compare(args: argparse.Namespace, kind: str, tolerance: float) -> None:
             f"missed ticks per minute, {label[a]} − {label[b]}: {point:+.1f} "
             f"(95 % interval {lo:+.1f} to {hi:+.1f}; blocks of {BLOCK_S} s bootstrapped)"
         )
-    work_ok = (
-        med["with"]["work_p50_us"] <= (1 + tolerance) * med["without"]["work_p50_us"]
-        and med["with"]["work_p99_us"] <= (1 + tolerance) * med["without"]["work_p99_us"]
-    )
+
+    def within(against: str) -> bool:
+        return all(
+            med["with"][k] <= (1 + tolerance) * med[against][k]
+            for k in ("work_p50_us", "work_p99_us")
+        )
+
+    work_ok = within("without")
     print(
         f"target: work p50/p99 within {100 * tolerance:.0f} %: {'met' if work_ok else 'NOT met'}; "
         f"no more missed ticks (not significantly more): "
         f"{'met' if lows[('with', 'without')] <= 0 else 'NOT met'}"
     )
     if control:
-        beyond = (
-            med["with"]["work_p50_us"] <= (1 + tolerance) * med["control"]["work_p50_us"]
-            and med["with"]["work_p99_us"] <= (1 + tolerance) * med["control"]["work_p99_us"]
-        )
+        beyond = within("control")
         print(
             f"the camera beyond the platform's share (with/control): work p50/p99 within "
             f"{100 * tolerance:.0f} %: {'yes' if beyond else 'no'}; missed ticks not "
