@@ -26,7 +26,9 @@ as it goes: memory is O(channels + schemas), never O(chunks), including at the s
 
 Per message the work is one ``struct.pack``, two ``bytearray`` appends and two ``array``
 appends (the message index, kept as packed (log_time, offset) pairs); chunk start/end times and
-per-channel counts are taken from those arrays once per chunk. Schema and Channel records go
+per-channel counts are taken from those arrays once per chunk. :meth:`McapWriter.appender`
+gives a channel's own function for that, which numbers its messages too (a Recorder's path:
+no lookup per message). Schema and Channel records go
 into the data section (before any chunk that uses them), so a chunk holds only messages.
 
 A process killed while writing leaves every record written before the kill intact: the file
@@ -90,6 +92,7 @@ _FOOTER_HEAD: Final = struct.Struct("<BQQQ")  # opcode, length 20, summary_start
 _DATA_END_RECORD: Final = struct.Struct("<BQI")
 
 _U16_MAX: Final = 0xFFFF
+_U32_MASK: Final = 0xFFFFFFFF
 #: bytes of a spooled index group kept in memory before it moves to its temporary file
 _SPOOL_IN_MEMORY: Final = 64 << 10
 #: block size when the spooled groups are copied into the summary
@@ -223,6 +226,12 @@ class McapWriter:
         """Chunks written to the stream so far."""
         return self._chunk_count
 
+    @property
+    def message_count(self) -> int:
+        """Messages added so far, in written chunks and in the open one."""
+        pending = sum(len(pairs) >> 1 for pairs in self._indexes.values())
+        return sum(self._message_counts.values()) + pending
+
     # -- registration -----------------------------------------------------------------------
 
     def register_schema(self, name: str, encoding: str, data: bytes) -> int:
@@ -291,6 +300,51 @@ class McapWriter:
         index.append(offset)
         if len(buf) >= self._chunk_size:
             self._end_chunk()
+
+    def appender(self, channel_id: int) -> Callable[[int, bytes, int], None]:
+        """``append(log_time, data, publish_time)``: :meth:`add_message` on ``channel_id``
+        with the sequence numbers 1, 2, … (mod 2³²) counted here, one function per channel
+        (ask once per channel: each appender counts its own). A bad time or id raises
+        :class:`LogError` and leaves the chunk and the count as they were.
+
+        The Recorder writes every message through one: the channel's index and the chunk
+        are bound in the function, not looked up per message (the simulator logs about two
+        messages a physics step)."""
+        try:
+            index = self._indexes[channel_id]
+        except KeyError:
+            raise LogError(f"unknown channel id {channel_id}") from None
+        buf = self._chunk  # the same bytearray for the writer's life (cleared, never replaced)
+        pack, chunk_size, end_chunk = _MESSAGE_HEAD.pack, self._chunk_size, self._end_chunk
+        add_index = index.append
+        sequence = 0
+
+        def append(log_time: int, data: bytes, publish_time: int) -> None:
+            nonlocal buf, sequence
+            offset = len(buf)
+            next_sequence = (sequence + 1) & _U32_MASK
+            try:
+                buf += pack(
+                    _MESSAGE,
+                    _MESSAGE_FIXED + len(data),
+                    channel_id,
+                    next_sequence,
+                    log_time,
+                    publish_time,
+                )
+                buf += data
+            except (struct.error, TypeError) as exc:
+                del buf[offset:]  # the chunk stays as it was
+                raise LogError(
+                    f"message on channel {channel_id} at {log_time!r}: not writable: {exc}"
+                ) from None
+            sequence = next_sequence
+            add_index(log_time)
+            add_index(offset)
+            if len(buf) >= chunk_size:
+                end_chunk()
+
+        return append
 
     def add_metadata(self, name: str, values: Mapping[str, str]) -> None:
         """Write a Metadata record (in the data section, between chunks)."""

@@ -13,7 +13,7 @@ from __future__ import annotations
 import json
 import operator
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from types import TracebackType
 from typing import IO, Any, Final, Self
 
@@ -34,7 +34,6 @@ from hilbridge.log.truth_format import FORMATTERS
 __all__ = ["LogError", "Recorder", "RecorderError", "UnknownSchemaError"]
 
 _U64: Final = 1 << 64
-_U32_MASK: Final = 0xFFFFFFFF
 _BYTES_LIKE: Final = (bytes, bytearray, memoryview)
 
 
@@ -79,8 +78,10 @@ class Recorder:
         self._schema_ids: dict[str, int] = {}
         self._channels: dict[str, tuple[int, str]] = {}  # topic -> (channel id, schema)
         self._topics: dict[int, str] = {}  # channel id -> topic
-        self._sequences: dict[int, int] = {}  # channel id -> last sequence written
-        self._count = 0
+        #: channel id -> its McapWriter.appender (which numbers the messages); emptied by
+        #: close(), so that a write after it finds no channel and says the recorder is closed
+        self._appenders: dict[int, Callable[[int, bytes, int], None]] = {}
+        self._written = 0  # messages_written once closed
         try:
             self._file: IO[bytes] = open(self._path, "wb")  # noqa: SIM115 - owned until close()
         except OSError as exc:
@@ -115,7 +116,7 @@ class Recorder:
     @property
     def messages_written(self) -> int:
         """Total number of messages written on all channels."""
-        return self._count
+        return self._written if self._closed else self._writer.message_count
 
     @property
     def closed(self) -> bool:
@@ -166,7 +167,7 @@ class Recorder:
         )
         self._channels[topic] = (channel_id, schema_name)
         self._topics[channel_id] = topic
-        self._sequences[channel_id] = 0
+        self._appenders[channel_id] = self._writer.appender(channel_id)
         return channel_id
 
     def add_metadata(self, name: str, values: Mapping[str, str]) -> None:
@@ -221,12 +222,12 @@ class Recorder:
         Non-finite floats raise :class:`LogError` naming the topic: they are not JSON and
         indicate a model bug.
         """
-        # the checks in the order of the common case first: this runs for every message of a
-        # batch run (2 a physics step), so exact types are tested before the general ones
-        if self._closed:
+        # this runs for every message of a batch run (2 a physics step): exact types first,
+        # and the times' checks left to the writer's struct.pack (a bad one raises there and
+        # is checked again below, for an error that names the topic)
+        append = self._appenders.get(channel_id)
+        if append is None:
             self._check_open()
-        sequence = self._sequences.get(channel_id)
-        if sequence is None:
             raise LogError(f"{self._path}: unknown channel id {channel_id}")
         kind = type(message)
         if kind is bytes:
@@ -235,15 +236,15 @@ class Recorder:
             data = message.encode()  # type: ignore[union-attr]
         else:
             data = self._encode(channel_id, message)
-        if type(log_time_ns) is not int or not 0 <= log_time_ns < _U64:
-            log_time_ns = self._check_time(log_time_ns, self._topics[channel_id])
-        if publish_time_ns is None:
-            publish_time_ns = log_time_ns
-        elif type(publish_time_ns) is not int or not 0 <= publish_time_ns < _U64:
-            publish_time_ns = self._check_time(publish_time_ns, self._topics[channel_id])
-        sequence = self._sequences[channel_id] = (sequence + 1) & _U32_MASK
-        self._writer.add_message(channel_id, log_time_ns, data, publish_time_ns, sequence)  # type: ignore[arg-type]
-        self._count += 1
+        try:
+            append(
+                log_time_ns,
+                data,  # type: ignore[arg-type]
+                log_time_ns if publish_time_ns is None else publish_time_ns,
+            )
+        except LogError:
+            self._check_times(channel_id, log_time_ns, publish_time_ns)
+            raise
 
     def write_format(
         self,
@@ -256,21 +257,18 @@ class Recorder:
         """:meth:`write` of the JSON ``fmt % values`` (what
         :func:`hilbridge.log.deferred.writer` hands a producer of formatted messages, the
         truth and the pose at every physics step: one call instead of three)."""
-        sequence = self._sequences.get(channel_id)
-        if (
-            sequence is None
-            or self._closed
-            or type(log_time_ns) is not int
-            or not 0 <= log_time_ns < _U64
-            or publish_time_ns is not None
-        ):  # anything but the batch run's usual message: the general path and its checks
+        append = self._appenders.get(channel_id)
+        if append is None or publish_time_ns is not None:
+            # a closed recorder, an unknown channel, a publish time: the general path
             self.write(channel_id, log_time_ns, fmt % values, publish_time_ns)
             return
         memo = FORMATTERS.get(fmt)
         data = (fmt % values if memo is None else memo(values)).encode()
-        sequence = self._sequences[channel_id] = (sequence + 1) & _U32_MASK
-        self._writer.add_message(channel_id, log_time_ns, data, log_time_ns, sequence)
-        self._count += 1
+        try:
+            append(log_time_ns, data, log_time_ns)
+        except LogError:
+            self._check_times(channel_id, log_time_ns, None)
+            raise
 
     def _encode(self, channel_id: int, message: Any) -> bytes:
         """The bytes of a message that is not plain ``bytes`` or ``str`` (see :meth:`write`)."""
@@ -290,15 +288,9 @@ class Recorder:
             raise LogError(f"{self._path}: message on {topic!r} is not JSON: {exc}") from exc
 
     def write_trusted(self, channel_id: int, log_time_ns: int, data: bytes | str) -> None:
-        """:meth:`write` without the checks, for a caller that formats its own JSON at every
-        physics step (the batch simulator): ``data`` is JSON, the channel exists, the time is
-        a non-negative int, and publish_time = log_time."""
-        if isinstance(data, str):
-            data = data.encode()
-        sequence = (self._sequences[channel_id] + 1) & _U32_MASK
-        self._sequences[channel_id] = sequence
-        self._writer.add_message(channel_id, log_time_ns, data, log_time_ns, sequence)
-        self._count += 1
+        """:meth:`write` of JSON ``data`` with publish_time = log_time (kept for callers that
+        format their own JSON; :meth:`write` is as fast now)."""
+        self.write(channel_id, log_time_ns, data)
 
     def event(
         self,
@@ -379,7 +371,9 @@ class Recorder:
         """Write the summary section and footer, then close the file. Idempotent."""
         if self._closed:
             return
+        self._written = self._writer.message_count
         self._closed = True
+        self._appenders = {}
         try:
             self._writer.finish()
         except OSError as exc:
@@ -407,6 +401,13 @@ class Recorder:
         if writer is not None:
             writer.close()
         self._file.close()
+
+    def _check_times(self, channel_id: int, log_time_ns: Any, publish_time_ns: Any) -> None:
+        """Raise the LogError that names the topic if either time is not a uint64."""
+        topic = self._topics[channel_id]
+        self._check_time(log_time_ns, topic)
+        if publish_time_ns is not None:
+            self._check_time(publish_time_ns, topic)
 
     def _check_open(self) -> None:
         if self._closed:

@@ -126,6 +126,14 @@ class Adxl202(Sensor[Adxl202Reading]):
         self._normal = Normals(rng)
         #: the message's format with the constant T2 in it (one float fewer to format a sample)
         self._format = _FORMAT.replace('"t2":%.9g', '"t2":' + _T2_FORMAT % self.t2_s)
+        # the constants _measure reads, in a few flat tuples unpacked once per sample (five
+        # attribute loads instead of fifteen, and no indexing); 1 − a is the float it computed
+        (ax, ay), b = self._a, self._b
+        self._lever = (*self._r, self._g)
+        self._axes = (*self._ax, *self._ay)
+        self._filter = (ax, 1.0 - ax, b[0], ay, 1.0 - ay, b[1])
+        self._output = (self._fs, *self._zero, *self._sens, self.counts_per_period)
+        self._decoder = (*self._dec_zero, *self._dec_sens)
 
     def sample(self, truth: Truth, t_ns: int) -> Adxl202Reading:
         _, dx, dy, c1x, c1y, c2, ax, ay, fx, fy = self._measure(truth, t_ns)
@@ -142,41 +150,44 @@ class Adxl202(Sensor[Adxl202Reading]):
         # specific_force(truth, self._r, self._g) written out here (the same expressions, so
         # the same floats): this runs at every physics step, and the call and its tuple were
         # a fifth of the sample
+        x, y, z, g = self._lever
         u, v, w, p, q, rr = truth.nu
         du, dv, dw, dp, dq, dr = truth.nu_dot
         eta = truth.eta
         phi, theta = eta[3], eta[4]
-        x, y, z = self._r
-        g = self._g
         cx, cy, cz = q * z - rr * y, rr * x - p * z, p * y - q * x
         sth, cth = sin(theta), cos(theta)
         gy, gz = g * cth * sin(phi), g * cth * cos(phi)
         f0 = du + q * w - rr * v + dq * z - dr * y + q * cz - rr * cy + g * sth
         f1 = dv + rr * u - p * w + dr * x - dp * z + rr * cx - p * cz - gy
         f2 = dw + p * v - q * u + dp * y - dq * x + p * cy - q * cx - gz
-        ux, uy = self._ax, self._ay
-        fx = ux[0] * f0 + ux[1] * f1 + ux[2] * f2
-        fy = uy[0] * f0 + uy[1] * f1 + uy[2] * f2
+        ux0, ux1, ux2, uy0, uy1, uy2 = self._axes
+        fx = ux0 * f0 + ux1 * f1 + ux2 * f2
+        fy = uy0 * f0 + uy1 * f1 + uy2 * f2
         gx, gy = fx / STANDARD_GRAVITY_M_S2, fy / STANDARD_GRAVITY_M_S2
-        nx, ny = self._normal.pair()
-        if self._state is None:  # powered long before: start in the filter's steady state
+        buffer = self._normal.buffer
+        if len(buffer) >= 2:  # Normals.pair() without its call
+            nx, ny = buffer.pop(), buffer.pop()
+        else:
+            nx, ny = self._normal.pair()
+        state = self._state
+        if state is None:  # powered long before: start in the filter's steady state
             sig = self.noise_sigma_g
             sx, sy = gx + sig[0] * nx, gy + sig[1] * ny
         else:
-            (ax, ay), (px, py), b = self._a, self._state, self._b
-            sx = ax * px + (1.0 - ax) * gx + b[0] * nx
-            sy = ay * py + (1.0 - ay) * gy + b[1] * ny
+            ax, cax, bx, ay, cay, by = self._filter
+            sx = ax * state[0] + cax * gx + bx * nx
+            sy = ay * state[1] + cay * gy + by * ny
         self._state = (sx, sy)
-        fs = self._fs
-        zero, sens = self._zero, self._sens
-        duty_x = zero[0] + sens[0] * (fs if sx > fs else -fs if sx < -fs else sx)
-        duty_y = zero[1] + sens[1] * (fs if sy > fs else -fs if sy < -fs else sy)
-        phase, n2 = self._phase, self.counts_per_period
+        fs, zx, zy, kx, ky, n2 = self._output
+        duty_x = zx + kx * (fs if sx > fs else -fs if sx < -fs else sx)
+        duty_y = zy + ky * (fs if sy > fs else -fs if sy < -fs else sy)
+        phase = self._phase
         t1x = int(phase + duty_x * n2)
         t1y = int(phase + duty_y * n2)
         t2c = int(phase + n2)
         self._phase = (phase + n2) % 1.0
-        dz, ds = self._dec_zero, self._dec_sens
+        dzx, dzy, dsx, dsy = self._decoder
         return (
             t_ns / NS_PER_S,
             duty_x,
@@ -184,8 +195,8 @@ class Adxl202(Sensor[Adxl202Reading]):
             t1x,
             t1y,
             t2c,
-            (t1x / t2c - dz[0]) / ds[0] * STANDARD_GRAVITY_M_S2,
-            (t1y / t2c - dz[1]) / ds[1] * STANDARD_GRAVITY_M_S2,
+            (t1x / t2c - dzx) / dsx * STANDARD_GRAVITY_M_S2,
+            (t1y / t2c - dzy) / dsy * STANDARD_GRAVITY_M_S2,
             fx,
             fy,
         )

@@ -314,6 +314,48 @@ def test_bad_messages_change_nothing(tmp_path: Path) -> None:
     assert got == [(5, 1, {}), (8, 2, [])]
 
 
+def test_an_appender_numbers_its_channels_messages_and_bad_ones_change_nothing(
+    tmp_path: Path,
+) -> None:
+    path = tmp_path / "appended.mcap"
+    with path.open("wb") as f:
+        w = McapWriter(f, chunk_size=200)
+        a, b = w.register_channel("/a", "json", 0), w.register_channel("/b", "json", 0)
+        with pytest.raises(LogError, match="unknown channel id 9"):
+            w.appender(9)
+        append_a, append_b = w.appender(a), w.appender(b)
+        for i in range(20):  # 20 messages of 41 bytes a record: chunks end past 200 bytes
+            append_a(10 * i, b'{"i":%d}' % i, 10 * i + 1)
+            if i % 4 == 0:
+                append_b(10 * i + 5, b"[]", 10 * i + 5)
+        for bad_time in (-1, 1 << 64, 1.5):
+            with pytest.raises(LogError, match="channel 1"):
+                append_a(bad_time, b"{}", 0)  # type: ignore[arg-type]
+        with pytest.raises(LogError, match="channel 2"):
+            append_b(300, "[]", 300)  # type: ignore[arg-type]
+        append_a(400, b"{}", 400)
+        assert w.message_count == 26 and w.chunk_count >= 3
+        w.finish()
+    got = [
+        (m.topic, m.log_time_ns, m.publish_time_ns, m.sequence)
+        for m in open_log(path).iter_messages()
+    ]
+    assert [g for g in got if g[0] == "/a"] == [
+        *(("/a", 10 * i, 10 * i + 1, i + 1) for i in range(20)),
+        ("/a", 400, 400, 21),
+    ]
+    assert [g for g in got if g[0] == "/b"] == [
+        ("/b", 40 * k + 5, 40 * k + 5, k + 1) for k in range(5)
+    ]
+    with path.open("rb") as f:  # the chunks, their indexes and the summary check out
+        reader = make_reader(f, validate_crcs=True)
+        assert len(list(reader.iter_messages())) == 26
+        summary = reader.get_summary()
+        assert summary is not None and summary.statistics is not None
+        assert summary.statistics.message_count == 26
+        assert summary.statistics.channel_message_counts == {a: 21, b: 5}
+
+
 def test_an_empty_file_is_valid(tmp_path: Path) -> None:
     path = tmp_path / "empty.mcap"
     with path.open("wb") as f:
