@@ -44,6 +44,8 @@ _FORMAT = (
     '"t2_counts":%d,"accel":[%.9g,%.9g],"specific_force":[%.9g,%.9g]}'
 )
 sin, cos = math.sin, math.cos
+#: decoded-acceleration texts kept per axis (a counter's noise gives a few hundred pairs)
+_TEXTS_KEPT = 4096
 
 
 @dataclass(frozen=True, slots=True)
@@ -125,7 +127,10 @@ class Adxl202(Sensor[Adxl202Reading]):
         self._state: tuple[float, float] | None = None
         self._normal = Normals(rng)
         #: the message's format with the constant T2 in it (one float fewer to format a sample)
-        self._format = _FORMAT.replace('"t2":%.9g', '"t2":' + _T2_FORMAT % self.t2_s)
+        #: and the decoded accelerations as text (:meth:`_accel_text`)
+        self._format = _FORMAT.replace('"t2":%.9g', '"t2":' + _T2_FORMAT % self.t2_s).replace(
+            '"accel":[%.9g,%.9g]', '"accel":[%s,%s]'
+        )
         # the constants _measure reads, in a few flat tuples unpacked once per sample (five
         # attribute loads instead of fifteen, and no indexing); 1 − a is the float it computed
         (ax, ay), b = self._a, self._b
@@ -134,19 +139,59 @@ class Adxl202(Sensor[Adxl202Reading]):
         self._filter = (ax, 1.0 - ax, b[0], ay, 1.0 - ay, b[1])
         self._output = (self._fs, *self._zero, *self._sens, self.counts_per_period)
         self._decoder = (*self._dec_zero, *self._dec_sens)
+        #: sensor x and y along body x and y (a level mount): see _measure
+        self._level = self._ax[0] == 1.0 == self._ay[1] and not any(
+            (*self._ax[1:], self._ay[0], self._ay[2])
+        )
+        #: (T1 counts, T2 counts) → the decoded acceleration's text, per axis
+        self._texts: tuple[dict[tuple[int, int], str], dict[tuple[int, int], str]] = ({}, {})
 
     def sample(self, truth: Truth, t_ns: int) -> Adxl202Reading:
-        _, dx, dy, c1x, c1y, c2, ax, ay, fx, fy = self._measure(truth, t_ns)
-        return Adxl202Reading(t_ns, dx, dy, self.t2_s, c1x, c1y, c2, (ax, ay), (fx, fy))
+        dx, dy, c1x, c1y, c2, fx, fy = self._measure(truth, t_ns)
+        dzx, dzy, dsx, dsy = self._decoder
+        return Adxl202Reading(
+            t_ns,
+            dx,
+            dy,
+            self.t2_s,
+            c1x,
+            c1y,
+            c2,
+            (
+                (c1x / c2 - dzx) / dsx * STANDARD_GRAVITY_M_S2,
+                (c1y / c2 - dzy) / dsy * STANDARD_GRAVITY_M_S2,
+            ),
+            (fx, fy),
+        )
 
     def sample_json(self, truth: Truth, t_ns: int) -> bytes:
         # the suite's path at 1 kHz: the same message without building the dataclass
-        return (self._format % self._measure(truth, t_ns)).encode()
+        dx, dy, c1x, c1y, c2, fx, fy = self._measure(truth, t_ns)
+        tx, ty = self._texts
+        ax = tx.get((c1x, c2))
+        if ax is None:
+            ax = self._accel_text(0, c1x, c2)
+        ay = ty.get((c1y, c2))
+        if ay is None:
+            ay = self._accel_text(1, c1y, c2)
+        return (self._format % (t_ns / NS_PER_S, dx, dy, c1x, c1y, c2, ax, ay, fx, fy)).encode()
 
-    def _measure(
-        self, truth: Truth, t_ns: int
-    ) -> tuple[float, float, float, int, int, int, float, float, float, float]:
-        """The message's values in its order but T2 (a constant of the part), time in s."""
+    def _accel_text(self, axis: int, t1: int, t2: int) -> str:
+        """The decoder's acceleration from the counts, as the message has it (``%.9g``), kept
+        for the next sample with the same counts: the decoder's output is a function of the
+        two counts alone, and with the counter's noise a few hundred pairs recur all run
+        (the memo starts again past :data:`_TEXTS_KEPT` pairs)."""
+        zero, sens = self._decoder[axis], self._decoder[2 + axis]
+        text = "%.9g" % ((t1 / t2 - zero) / sens * STANDARD_GRAVITY_M_S2)
+        memo = self._texts[axis]
+        if len(memo) >= _TEXTS_KEPT:
+            memo.clear()
+        memo[(t1, t2)] = text
+        return text
+
+    def _measure(self, truth: Truth, t_ns: int) -> tuple[float, float, int, int, int, float, float]:
+        """duty x and y, the counts T1 x, T1 y and T2, and the specific force along sensor x
+        and y (m/s²)."""
         # specific_force(truth, self._r, self._g) written out here (the same expressions, so
         # the same floats): this runs at every physics step, and the call and its tuple were
         # a fifth of the sample
@@ -160,10 +205,16 @@ class Adxl202(Sensor[Adxl202Reading]):
         gy, gz = g * cth * sin(phi), g * cth * cos(phi)
         f0 = du + q * w - rr * v + dq * z - dr * y + q * cz - rr * cy + g * sth
         f1 = dv + rr * u - p * w + dr * x - dp * z + rr * cx - p * cz - gy
-        f2 = dw + p * v - q * u + dp * y - dq * x + p * cy - q * cx - gz
-        ux0, ux1, ux2, uy0, uy1, uy2 = self._axes
-        fx = ux0 * f0 + ux1 * f1 + ux2 * f2
-        fy = uy0 * f0 + uy1 * f1 + uy2 * f2
+        if self._level and f0 and f1:
+            # R_bs's columns (1, 0, 0) and (0, 1, 0): f·x = 1·f0 + 0·f1 + 0·f2 is f0 to the
+            # bit when f0 is not zero (x + ±0 = x), f2 finite (the plant's truth is: it stops
+            # at a diverged state); so is f·y = f1, and f2 is not needed
+            fx, fy = f0, f1
+        else:
+            f2 = dw + p * v - q * u + dp * y - dq * x + p * cy - q * cx - gz
+            ux0, ux1, ux2, uy0, uy1, uy2 = self._axes
+            fx = ux0 * f0 + ux1 * f1 + ux2 * f2
+            fy = uy0 * f0 + uy1 * f1 + uy2 * f2
         gx, gy = fx / STANDARD_GRAVITY_M_S2, fy / STANDARD_GRAVITY_M_S2
         buffer = self._normal.buffer
         if len(buffer) >= 2:  # Normals.pair() without its call
@@ -187,16 +238,4 @@ class Adxl202(Sensor[Adxl202Reading]):
         t1y = int(phase + duty_y * n2)
         t2c = int(phase + n2)
         self._phase = (phase + n2) % 1.0
-        dzx, dzy, dsx, dsy = self._decoder
-        return (
-            t_ns / NS_PER_S,
-            duty_x,
-            duty_y,
-            t1x,
-            t1y,
-            t2c,
-            (t1x / t2c - dzx) / dsx * STANDARD_GRAVITY_M_S2,
-            (t1y / t2c - dzy) / dsy * STANDARD_GRAVITY_M_S2,
-            fx,
-            fy,
-        )
+        return duty_x, duty_y, t1x, t1y, t2c, fx, fy

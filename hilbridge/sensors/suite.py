@@ -2,7 +2,9 @@
 
 Each sensor's next deadline is its previous one plus its period (never "now + period"), so
 rates never drift. The simulation loop compares one integer, :attr:`SensorSuite.next_due_ns`,
-with its time each step and builds a :class:`Truth` only when something is due. A reading is
+with its time each step and builds a :class:`Truth` only when something is due; a call then
+looks at the sensors due soonest (at every step the ADXL202 alone) and at the others only once
+one of them can be due. A reading is
 stamped with its deadline and made from the latest truth, at most one physics step later; a
 sensor faster than the physics step gets one reading per deadline all the same, so its rate
 and its filters stay right.
@@ -129,6 +131,11 @@ class SensorSuite:
         self.with_extras = frozenset(self._with_extras)
         #: the earliest deadline of any sensor (no sensors: never)
         self.next_due_ns: int = start_ns if sensors else NEVER_NS
+        # the slots due soonest after the last look at all of them, and the earliest deadline
+        # of the others: a call before it looks at the hot few only (at every physics step the
+        # ADXL202, not the seven sensors at tens of Hz). None hot, and the first call looks.
+        self._hot: list[_Slot] = []
+        self._cold_due_ns = start_ns
 
     @classmethod
     def from_profile(
@@ -170,10 +177,11 @@ class SensorSuite:
         where the sensor can skip it), its extra forms as samples of their own.
         """
         t = truth.t_ns
+        every = t >= self._cold_due_ns  # a cold slot may be due: look at all of them
         out: list[Sample] = []
         new = _new
         earliest = NEVER_NS
-        for slot in self._slots:
+        for slot in self._slots if every else self._hot:
             due = slot.due_ns
             if due <= t:
                 topic, period, name = slot.topic, slot.period_ns, slot.name
@@ -201,6 +209,12 @@ class SensorSuite:
                 slot.due_ns = due
             if due < earliest:
                 earliest = due
+        if every:  # hot: the slots due first from now; the others wait until the earliest
+            self._hot = [slot for slot in self._slots if slot.due_ns == earliest]
+            cold = [slot.due_ns for slot in self._slots if slot.due_ns != earliest]
+            self._cold_due_ns = min(cold, default=NEVER_NS)
+        elif self._cold_due_ns < earliest:
+            earliest = self._cold_due_ns
         self.next_due_ns = earliest
         return out
 

@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import math
+import struct
 from dataclasses import replace
 
 import numpy as np
 import pytest
+from hypothesis import example, given, settings
+from hypothesis import strategies as st
 
 from hilbridge.mission import build_plan
 from hilbridge.model.fast import FastModel, Wrench
@@ -16,6 +19,7 @@ from hilbridge.profiles import load_mission_profile
 from hilbridge.profiles.sensors import Adxl202Profile
 from hilbridge.seeding import stream
 from hilbridge.sensors.adxl202 import Adxl202, Adxl202Reading
+from hilbridge.sensors.mounting import specific_force
 from tests.sensors.helpers import SITE, G, truth
 
 PERIOD_NS = 1_000_000
@@ -191,3 +195,46 @@ def test_the_step_mission_decodes_to_the_true_surge_acceleration(vehicle: Vehicl
     blocks = residual[: residual.size // 1000 * 1000].reshape(-1, 1000).mean(axis=1)
     sigma_block = sigma_mean * math.sqrt(residual.size / 1000)
     assert np.max(np.abs(blocks)) < 0.1 * G * count_g + 5 * sigma_block
+
+
+_COMPONENT = st.one_of(
+    st.sampled_from([0.0, -0.0, 1e-300, -1e-300]), st.floats(-50.0, 50.0, allow_nan=False)
+)
+_VECTOR = st.tuples(*[_COMPONENT] * 6)
+
+
+@settings(max_examples=40, deadline=None)
+@example(  # f_x is -0.0 and f_y is not zero: the sum 1·f0 + 0·f1 + 0·f2 is +0.0
+    orientation=(0.0, 0.0, 0.0),
+    truths=[
+        (
+            (0.0, 0.0, 1.0, 0.0, -0.0, 0.0),
+            (0.0, 1.0, 1.0, 0.0, -0.0, 0.0),
+            (-0.0, 1.0, 0.0, 0.0, -0.0, -0.0),
+        )
+    ],
+)
+@given(
+    orientation=st.sampled_from([(0.0, 0.0, 0.0), (0.0, 0.0, 90.0), (10.0, -20.0, 30.0)]),
+    truths=st.lists(st.tuples(_VECTOR, _VECTOR, _VECTOR), min_size=1, max_size=40),
+)
+def test_the_message_is_the_readings_and_the_specific_force_the_mountings(
+    vehicle: Vehicle,
+    orientation: tuple[float, float, float],
+    truths: list[tuple[tuple[float, ...], ...]],
+) -> None:
+    """sample_json (the suite's path: a level mount's shortcut, the decoder's texts kept) gives
+    sample(...).to_json() of a twin sensor to the byte, and the specific force is
+    mounting.specific_force projected on the sensor's axes to the bit, signed zeros included."""
+    profile = replace(shipped(vehicle), orientation_deg=orientation, position_m=(0.1, -0.2, 0.3))
+    fast, slow = (Adxl202(profile, SITE, stream(4, "sensor.adxl202")) for _ in range(2))
+    ux, uy = fast._ax, fast._ay
+    for k, (eta, nu, nu_dot) in enumerate(truths):
+        tr = Truth(k * PERIOD_NS, eta, nu, nu_dot, (0.0,) * 6, (0.0,) * 6, (0.0, 0.0, 0.0))
+        reading = slow.sample(tr, k * PERIOD_NS)
+        assert fast.sample_json(tr, k * PERIOD_NS) == reading.to_json()
+        f = specific_force(tr, profile.position_m, SITE.gravity_m_s2)
+        expected = tuple(u[0] * f[0] + u[1] * f[1] + u[2] * f[2] for u in (ux, uy))
+        assert [struct.pack("<d", c) for c in reading.specific_force] == [
+            struct.pack("<d", c) for c in expected
+        ]

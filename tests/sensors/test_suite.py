@@ -6,16 +6,21 @@ from __future__ import annotations
 import json
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from hilbridge.log.reader import open_log
 from hilbridge.log.recorder import Recorder
 from hilbridge.log.schemas import SCHEMAS
 from hilbridge.model.environment import Environment
+from hilbridge.model.truth import Truth
 from hilbridge.model.vehicle import Vehicle
 from hilbridge.profiles import load_environment_profile
 from hilbridge.profiles.sensors import SensorsProfile
+from hilbridge.sensors.base import Sensor
 from hilbridge.sensors.suite import SensorSuite
 from tests.sensors.helpers import schema_errors, truth
 
@@ -155,3 +160,46 @@ def test_recorded_to_mcap_and_read_back(vehicle: Vehicle, tmp_path: Path) -> Non
     assert sum(m.topic == "/sensors/adxl202" for m in messages) == 501
     compass = [m.data for m in messages if m.topic == "/sensors/compass"]
     assert len(compass) == 6 and compass[0]["heading_reference"] == "true"
+
+
+class _Ticker(Sensor[Any]):
+    """A sensor that says when it was sampled: its name and the deadline."""
+
+    schema_name = "hilbridge.sensors.Pressure"
+
+    def __init__(self, name: str, period: int) -> None:
+        self.name = name  # type: ignore[misc]
+        self.period_ns = period
+
+    def sample(self, truth: Truth, t_ns: int) -> Any:
+        raise AssertionError("the JSON path is asked for")
+
+    def sample_json(self, truth: Truth, t_ns: int) -> bytes:
+        return b"%s@%d" % (self.name.encode(), t_ns)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    periods=st.lists(st.integers(1, 40), min_size=1, max_size=6),
+    stagger=st.integers(0, 3),
+    steps=st.lists(st.integers(1, 25), min_size=1, max_size=120),
+)
+def test_every_deadline_once_in_order_whatever_the_rates_and_steps(
+    periods: list[int], stagger: int, steps: list[int]
+) -> None:
+    """Against the definition: at each call at t, every deadline start + k·period ≤ t not given
+    yet, sensor by sensor (in the suite's order) and in time order within one; next_due_ns the
+    earliest deadline left (the suite looks at only some sensors between calls)."""
+    suite = SensorSuite([_Ticker(f"s{i}", p) for i, p in enumerate(periods)], 5, stagger)
+    given_until = [5 + i * stagger for i in range(len(periods))]  # each one's next deadline
+    t = 0
+    for step in steps:
+        t += step
+        expected = []
+        for i, p in enumerate(periods):
+            while given_until[i] <= t:
+                expected.append((f"/sensors/s{i}", given_until[i], b"s%d@%d" % (i, given_until[i])))
+                given_until[i] += p
+        got = [(s.topic, s.t_ns, s.data) for s in suite.sample_due(truth(t))]
+        assert got == expected
+        assert suite.next_due_ns == min(given_until)
