@@ -62,9 +62,9 @@ stalls over 0.5, 1 and 3 ms — for the bridge a run of consecutive ticks late b
 the loop catches up, counted once), for the probe a gap of that length — the max, and missed
 ticks (for the probe, the ticks a 1 kHz loop would have missed in its gaps: ⌊gap / 1 ms⌋ each).
 Then every overrun tick of the bridge by its class (``/events``, the rule of
-:func:`hilbridge.runtime.stats.classify_overrun`: descheduled, stretched, own). Targets: the
-bridge's rate of stalls over 1 ms not significantly above the probe's (the intervals overlap);
-own overruns: 0.
+:func:`hilbridge.runtime.stats.classify_overrun`: descheduled, stretched, late start, own).
+Targets: the bridge's rate of stalls over 1 ms not significantly above the probe's (the
+intervals overlap); own overruns: 0.
 """
 
 from __future__ import annotations
@@ -539,7 +539,7 @@ def bridge_window(args: argparse.Namespace, tmp: Path) -> dict[str, Any]:
     classes: dict[str, int] = defaultdict(int)
     for m in log.iter_messages(["/events"]):
         if m.data.get("name") == "scheduler" and t0 <= m.log_time_ns < t1:
-            found = re.search(r"class (\w+)$", m.data["message"])
+            found = re.search(r"class ([\w ]+)$", m.data["message"])
             classes[found.group(1) if found else "unclassified"] += 1
     ticks = [m.data for m in kept]
     out: dict[str, Any] = {

@@ -197,8 +197,9 @@ class Emulator:
     def _on_overrun(self, o: Overrun) -> None:
         kind = "missed tick" if o.missed else "overrun"
         why = classify_overrun(
-            o.work_ns, o.cpu_ns, o.cpu_wall_ns, o.phase_ns, o.phase_p50_ns, self.plant.dt_ns
-        )
+            o.work_ns, o.cpu_ns, o.cpu_wall_ns, o.phase_ns, o.phase_p50_ns, self.plant.dt_ns,
+            o.lateness_ns,
+        )  # fmt: skip
         phases = ""
         if o.phase_ns:
             phases = "; phases " + ", ".join(

@@ -262,8 +262,10 @@ def classify_overrun(
     phase_ns: Sequence[int],
     phase_p50_ns: Sequence[int],
     period_ns: int,
+    lateness_ns: int = 0,
 ) -> str:
-    """Why a tick overran, by this rule, in this order:
+    """Why a tick overran (its lateness at start plus its work over the period), by this rule,
+    in this order:
 
     * ``descheduled``: its thread was on the CPU for less than :data:`DESCHEDULED_BELOW` of
       the wall time ``wall_ns`` over which ``cpu_ns`` was measured (from before the wait's
@@ -274,7 +276,11 @@ def classify_overrun(
     * ``stretched``: on the CPU, but its work (the phases' sum, else ``work_ns``) is at least
       :data:`STRETCHED_AT` times its phases' medians — the same work ran slower (a slowed
       processor, cache misses, a hypervisor's steal the guest does not see);
-    * ``own`` otherwise: on the CPU, at its usual pace, over the budget.
+    * ``late start``: on the CPU, at its usual pace, its own work within the period, but it
+      started ``lateness_ns`` late — a late wake-up, or the ticks before it ran over and this
+      one carries their lateness (the run of ticks that catches up after a stall: the stall is
+      classed on the tick that had it, not again on each tick behind it);
+    * ``own`` otherwise: on the CPU, at its usual pace, its work alone over the period.
 
     ``cpu_ns`` < 0 (no CPU time measured: a fast clock) skips the descheduled test; an
     on-CPU tick before any phase medians exist (the first second) is ``unclassified``.
@@ -289,4 +295,6 @@ def classify_overrun(
     done = sum(phase_ns) if phase_ns else work_ns
     if done >= STRETCHED_AT * usual:
         return "stretched"
+    if lateness_ns > 0 and work_ns <= period_ns:
+        return "late start"
     return "own"

@@ -100,6 +100,23 @@ def test_the_overrun_rule(
     assert classify_overrun(work, cpu, wall, phases, medians, PERIOD) == expected
 
 
+def test_a_tick_that_only_carries_an_earlier_ticks_lateness_is_a_late_start() -> None:
+    """The ticks that catch up after a stall: on the CPU, their usual work (well within the
+    period), but they start late; the stall is the tick's before them, not their own."""
+    usual = sum(USUAL)
+    args = (usual, usual, usual, USUAL, USUAL, PERIOD)
+    assert classify_overrun(*args, lateness_ns=2_000 * US) == "late start"
+    # its own work over the period at its usual pace, started late or not: its own
+    own = (1_100 * US, 1_150 * US, 1_150 * US, tuple(int(1.6 * p) for p in USUAL), USUAL)
+    assert classify_overrun(*own, PERIOD, lateness_ns=300 * US) == "own"
+    # descheduled and stretched keep their order before it
+    assert classify_overrun(usual, usual // 4, usual, USUAL, USUAL, PERIOD,
+                            lateness_ns=2_000 * US) == "descheduled"  # fmt: skip
+    slow = tuple(5 * p for p in USUAL)
+    assert classify_overrun(sum(slow), sum(slow), sum(slow), slow, USUAL, PERIOD,
+                            lateness_ns=900 * US) == "stretched"  # fmt: skip
+
+
 def test_a_stall_that_makes_a_run_of_late_ticks_counts_once() -> None:
     stats = TickStats()
     ms = 1_000_000
