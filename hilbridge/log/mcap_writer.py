@@ -280,10 +280,7 @@ class McapWriter:
         self, channel_id: int, log_time: int, data: bytes, publish_time: int, sequence: int = 0
     ) -> None:
         """Append a Message record to the open chunk (ends the chunk when it is full)."""
-        try:
-            index = self._indexes[channel_id]
-        except KeyError:
-            raise LogError(f"unknown channel id {channel_id}") from None
+        index = self._index_of(channel_id)
         buf = self._chunk
         offset = len(buf)
         try:  # (free in CPython ≥ 3.11 unless it raises)
@@ -293,13 +290,18 @@ class McapWriter:
             buf += data
         except (struct.error, TypeError) as exc:
             del buf[offset:]  # the chunk stays as it was
-            raise LogError(
-                f"message on channel {channel_id} at {log_time!r}: not writable: {exc}"
-            ) from None
+            raise _not_writable(channel_id, log_time, exc) from None
         index.append(log_time)
         index.append(offset)
         if len(buf) >= self._chunk_size:
             self._end_chunk()
+
+    def _index_of(self, channel_id: int) -> array[int]:
+        """The message index of a registered channel (LogError for an unknown id)."""
+        try:
+            return self._indexes[channel_id]
+        except KeyError:
+            raise LogError(f"unknown channel id {channel_id}") from None
 
     def appender(self, channel_id: int) -> Callable[[int, bytes, int], None]:
         """``append(log_time, data, publish_time)``: :meth:`add_message` on ``channel_id``
@@ -310,10 +312,7 @@ class McapWriter:
         The Recorder writes every message through one: the channel's index and the chunk
         are bound in the function, not looked up per message (the simulator logs about two
         messages a physics step)."""
-        try:
-            index = self._indexes[channel_id]
-        except KeyError:
-            raise LogError(f"unknown channel id {channel_id}") from None
+        index = self._index_of(channel_id)
         buf = self._chunk  # the same bytearray for the writer's life (cleared, never replaced)
         pack, chunk_size, end_chunk = _MESSAGE_HEAD.pack, self._chunk_size, self._end_chunk
         add_index = index.append
@@ -335,9 +334,7 @@ class McapWriter:
                 buf += data
             except (struct.error, TypeError) as exc:
                 del buf[offset:]  # the chunk stays as it was
-                raise LogError(
-                    f"message on channel {channel_id} at {log_time!r}: not writable: {exc}"
-                ) from None
+                raise _not_writable(channel_id, log_time, exc) from None
             sequence = next_sequence
             add_index(log_time)
             add_index(offset)
@@ -559,3 +556,8 @@ class _SummaryWriter:
         head = _FOOTER_HEAD.pack(_FOOTER, 20, self.start, offsets_start)
         self._write(head)
         self._w._write_raw(_U32.pack(self._crc) + MAGIC)
+
+
+def _not_writable(channel_id: int, log_time: object, exc: Exception) -> LogError:
+    """What add_message and an appender raise for a message struct cannot pack."""
+    return LogError(f"message on channel {channel_id} at {log_time!r}: not writable: {exc}")
