@@ -13,6 +13,13 @@ includes writing the summary.
 WebSocket client subscribed to every channel for the whole run (bench_realtime.py's), and the
 live view's counters (served, dropped) are read from the log's ``foxglove_live`` metadata.
 Target (issue 12): the recorder's RSS grows ≤ 0.5 MiB/h over the second half of 60 minutes.
+
+Beside the platform (issue 19, item 4): the bridge's stalls over 0.5, 1 and 3 ms and its missed
+ticks per 10 minutes of the run (``/runtime/ticks``), beside bench_platform.py's gap probe on the
+same processor counted the same way (bench_realtime.py ``--against-platform``'s rule), run for
+``--probe-minutes`` in all, half before the soak and half after it (the soak itself cannot be
+interrupted without breaking the memory series), as a rate per 10 minutes with 95 % intervals.
+``--probe-minutes 0`` leaves it out.
 """
 
 from __future__ import annotations
@@ -31,7 +38,13 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(REPO / "benchmarks"))
 
-from bench_realtime import CLIENT, FOXGLOVE_CLIENT  # noqa: E402
+from bench_realtime import (  # noqa: E402
+    CLIENT,
+    FOXGLOVE_CLIENT,
+    STALL_MS,
+    poisson_interval,
+    probe_window,
+)
 from mcap.reader import make_reader  # noqa: E402
 
 from hilbridge.log.reader import open_log  # noqa: E402
@@ -65,13 +78,73 @@ def slope_per_hour(samples: list[tuple[float, int]]) -> float:
     return sum((t - mt) * (v - mv) for t, v in half) / var * 3600 if var else 0.0
 
 
+BLOCK_S = 600  # the soak's late ticks are counted per 10 minutes
+
+
+def probe(minutes: float) -> list[dict]:
+    """The gap probe for ``minutes``, in 60 s windows (progress on stderr)."""
+    windows = []
+    for i in range(max(0, round(minutes))):
+        windows.append(probe_window(argparse.Namespace(window=60.0)))
+        print(f"  probe minute {i + 1}/{round(minutes)}", file=sys.stderr, flush=True)
+    return windows
+
+
+def blocks_of(ticks: list[tuple[int, dict]]) -> list[dict[str, float]]:
+    """The bridge's stalls and missed ticks per BLOCK_S of log time (the first second left out)."""
+    if len(ticks) < 2:
+        return []
+    t0 = ticks[1][0]
+    out: list[dict[str, float]] = []
+    missed_before = ticks[0][1].get("missed_total", 0)
+    for t, d in ticks[1:]:
+        i = int((t - t0) / 1e9 // BLOCK_S)
+        while len(out) <= i:
+            out.append({"seconds": 0, "missed": 0, **{key: 0 for _, key in STALL_MS}})
+        b = out[i]
+        b["seconds"] += 1
+        for _, key in STALL_MS:
+            b[key] += d.get(f"stalls_over_{key}", 0)
+        b["missed"] += d.get("missed_total", 0) - missed_before
+        missed_before = d.get("missed_total", 0)
+    return out
+
+
+def print_beside_probe(blocks: list[dict[str, float]], windows: list[dict]) -> None:
+    head = "".join(f" {f'> {ms:g} ms':>22s}" for ms, _ in STALL_MS)
+    print(f"  {'per 10 minutes':<19s}{head} {'missed':>8s}")
+    for i, b in enumerate(blocks):
+        scale = BLOCK_S / b["seconds"] if b["seconds"] else 0.0
+        cells = "".join(f" {b[key] * scale:22.1f}" for _, key in STALL_MS)
+        label = f"bridge {i * 10:>3d}-{(i + 1) * 10:<3d} min"
+        print(f"  {label:<19s}{cells} {b['missed'] * scale:8.0f}")
+    if not windows:
+        return
+    seconds = sum(w["seconds"] for w in windows)
+    cells = ""
+    for _, key in STALL_MS:
+        k = sum(w[key] for w in windows)
+        lo, hi = poisson_interval(k)
+        r = BLOCK_S / seconds
+        cells += f" {f'{k * r:.1f} [{lo * r:.1f}, {hi * r:.1f}]':>22s}"
+    missed = sum(w["missed"] for w in windows) * BLOCK_S / seconds
+    print(f"  {'probe (' + f'{seconds / 60:.0f} min)':<19s}{cells} {missed:8.0f}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--minutes", type=float, default=60.0)
     ap.add_argument("--rt-priority", type=int, default=0)
     ap.add_argument("--foxglove", action="store_true", help="with the live view and a client")
+    ap.add_argument(
+        "--probe-minutes",
+        type=float,
+        default=10.0,
+        help="the platform's gap probe, half before and half after the soak (0: none)",
+    )
     args = ap.parse_args()
     seconds = args.minutes * 60
+    probe_windows = probe(args.probe_minutes / 2)
     tmp = Path(tempfile.mkdtemp(prefix="hilbridge-soak-"))
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     mcap, ep = tmp / "soak.mcap", tmp / "endpoints.json"
@@ -132,7 +205,9 @@ def main() -> None:
         time.sleep(10 if t < seconds + 3 else 0.1)
     client.wait()
     served = json.loads(viewer.communicate(timeout=120)[0] or "{}") if viewer else {}
-    ticks = [m.data for m in open_log(mcap).iter_messages(["/runtime/ticks"])]
+    probe_windows += probe(args.probe_minutes - round(args.probe_minutes / 2))
+    timed = [(m.log_time_ns, m.data) for m in open_log(mcap).iter_messages(["/runtime/ticks"])]
+    ticks = [d for _, d in timed]
     print(f"soak: {args.minutes:.0f} min, rt-priority {args.rt_priority}")
     for name, mem in (("emulator", emu_mem), ("recorder", rec_mem)):
         if mem:
@@ -147,6 +222,7 @@ def main() -> None:
         f"{max(t['lateness_max_ns'] for t in ticks) / 1e3:.0f} µs, overruns "
         f"{sum(t['overruns'] for t in ticks)}, missed {ticks[-1].get('missed_total', 0)}"
     )
+    print_beside_probe(blocks_of(timed), probe_windows)
     print(
         f"  recorder peak RSS (VmHWM, last read {'before it exited' if recorder else '-'}): "
         f"{peak / 1024:.1f} MiB"
