@@ -62,7 +62,11 @@ stalls over 0.5, 1 and 3 ms — for the bridge a run of consecutive ticks late b
 the loop catches up, counted once), for the probe a gap of that length — the max, and missed
 ticks (for the probe, the ticks a 1 kHz loop would have missed in its gaps: ⌊gap / 1 ms⌋ each).
 Then every overrun tick of the bridge by its class (``/events``, the rule of
-:func:`hilbridge.runtime.stats.classify_overrun`: descheduled, stretched, late start, own).
+:func:`hilbridge.runtime.stats.classify_overrun`: descheduled, stretched, late start, own),
+each tick against the medians of the ticks with its *phase mix* (the same jobs ran: the same
+devices sent output, readings handed over, input handled, the recorder pumped) over the last
+two seconds: stretched = on the CPU, its work ≥ 3× its mix's medians; own = its mix's medians
+themselves over the period, or its work over the period at its mix's pace.
 Targets: the bridge's rate of stalls over 1 ms not significantly above the probe's (the
 intervals overlap); own overruns: 0.
 """

@@ -48,6 +48,13 @@ from hilbridge.units import NS_PER_S
 #: at most this many bad-input events per device per second reach /events (the rest are counted)
 BAD_INPUT_EVENTS_PER_S = 5
 
+#: the jobs a tick can run (:class:`TickJobs`' bits): the emulator's own — a device's input
+#: handled, readings handed over, the recorder pumped, a scenario's fault edge — and from
+#: JOB_DEVICE_0 on one bit per device (:attr:`Device.job_bit`), set when it sends a report,
+#: a message, a sentence or a packet (its output job, not the paced bytes of earlier ones)
+JOB_INPUT, JOB_READINGS, JOB_PUMP, JOB_FAULTS = 1, 2, 4, 8
+JOB_DEVICE_0 = 16
+
 
 class Sink(Protocol):
     """What a device (and the emulator) writes to: the recorder's interface — a
@@ -119,6 +126,17 @@ class Suspendable(Protocol):
     def resume(self) -> None: ...
 
 
+class TickJobs:
+    """Which jobs ran in the tick under way (``JOB_*`` bits, or-ed in as they run; the emulator
+    clears it before each tick): a tick's *phase mix*, what the overrun rule compares it with
+    (:func:`hilbridge.runtime.stats.classify_overrun`)."""
+
+    __slots__ = ("mask",)
+
+    def __init__(self) -> None:
+        self.mask = 0
+
+
 @dataclass
 class DeviceContext:
     """What the emulator hands every device."""
@@ -144,6 +162,8 @@ class DeviceContext:
     #: put the vehicle back at rest at its start (an autopilot's link whose autopilot
     #: restarted); model time and the log go on
     reset_vehicle: Callable[[], None] = lambda: None
+    #: the jobs of the tick under way (a device with periodic output or-s its bit in)
+    jobs: TickJobs = field(default_factory=TickJobs)
 
     def active_faults(self) -> FaultTimeline | None:
         """The scenario's faults if one is in force now, else None (the usual, fast case)."""
@@ -171,6 +191,8 @@ class Device(ABC):
         self._ports: list[Port] = []
         self._write_bytes: Callable[..., None] | None = None
         self.closed = False
+        #: this device's bit in the tick's jobs (:class:`TickJobs`; the emulator assigns it)
+        self.job_bit = 0
 
     # --- opening -------------------------------------------------------------------------
 
@@ -205,6 +227,11 @@ class Device(ABC):
         self.emit(t_ns)
         for port in self._ports:
             port.service(t_ns)
+
+    def worked(self) -> None:
+        """Note in the tick's jobs that this device sent output of its own in it (a report, a
+        message, a sentence, a packet): the tick's phase mix (:class:`TickJobs`)."""
+        self.ctx.jobs.mask |= self.job_bit
 
     # --- the hooks -----------------------------------------------------------------------
 

@@ -281,6 +281,7 @@ class MavlinkEndpoint(Device):
         self._put(msg, fields, t_ns, to)  # every caller's fields are its own fresh dict
 
     def _put(self, msg: Any, fields: dict[str, Any], t_ns: int, to: Any = None) -> None:
+        self.worked()
         self.link.send(msg, to, t_ns)
         self.count("tx")
         self._log(self._tx, t_ns, msg, fields)

@@ -279,6 +279,7 @@ class ModemDevice(Device):
             self.count(f"lost_{tr.reason}")
             return
         self.count("packets_delivered")
+        self.worked()
         if pk.direction == TO_VEHICLE:
             wire = self.port.write(pk.payload, tr.delivery_ns)
             self.log_bytes(self._tx, tr.delivery_ns, pk.payload, wire)

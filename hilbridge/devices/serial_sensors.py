@@ -107,6 +107,7 @@ class SerialSensorDevice(Device):
         faults = ctx.faults
         if faults is not None and faults.active:
             data = _corrupt(faults, self.name, data)
+        ctx.jobs.mask |= self.job_bit  # Device.worked, written in (every sentence)
         wire = self.port.write(data, t_ns)
         counts = self.counts
         if wire is None:  # why: the port's dropped_* counters

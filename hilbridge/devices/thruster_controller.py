@@ -84,6 +84,7 @@ class _ControllerBase(Device):
             return  # most ticks: no round due and none under way (_next_report: None)
         report = self._next_report(t_ns)
         if report is not None:
+            self.worked()
             self.report(report, t_ns)
 
     def report(self, status: ThrusterStatus | ControllerStatus, t_ns: int) -> None:

@@ -17,7 +17,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from hilbridge.devices.base import Device, Sink
+from hilbridge.devices.base import (
+    JOB_DEVICE_0,
+    JOB_FAULTS,
+    JOB_INPUT,
+    JOB_PUMP,
+    JOB_READINGS,
+    Device,
+    Sink,
+    TickJobs,
+)
 from hilbridge.devices.endpoints import Endpoints
 from hilbridge.log.bus_schemas import TICKS_SCHEMA_NAME
 from hilbridge.log.schemas import LogLevel
@@ -74,6 +83,12 @@ class Emulator:
         self._on_fault_edge = on_fault_edge
         self._poller = poller
         self.devices = list(devices)
+        # the tick's phase mix: the emulator's jobs and a bit per device (Device.worked), on
+        # one TickJobs every device's context shares
+        self._jobs = jobs = TickJobs()
+        for i, dev in enumerate(self.devices):
+            dev.ctx.jobs = jobs
+            dev.job_bit = JOB_DEVICE_0 << i
         self.recorder = recorder
         self.clock = clock
         self.thrust_source = thrust_source
@@ -114,8 +129,11 @@ class Emulator:
         default the plant's step), its phases timed (``/runtime/ticks``' phase fields)."""
         perf = self._perf
         t0 = perf()
+        jobs = self._jobs
+        jobs.mask = 0
         faults = self.faults
         if faults is not None and faults.next_edge_ns <= t_ns:
+            jobs.mask = JOB_FAULTS
             self._fault_edges(t_ns)
         devices = self.devices
         poller = self._poller
@@ -127,6 +145,7 @@ class Emulator:
             for dev in devices:
                 dev.poll(t_ns)
         elif events or last:
+            jobs.mask |= JOB_INPUT
             ready = events.keys() | last.keys() if last else events.keys()
             for dev, fds in self._inputs:  # in device order
                 if fds is None or any(fd in ready for fd in fds):
@@ -143,6 +162,7 @@ class Emulator:
         deliveries = step.observe(t_ns)
         t3 = perf()
         if deliveries:
+            jobs.mask |= JOB_READINGS
             subscribers = self._subscribers
             for name, reading, repeat in deliveries:
                 if repeat == 1:  # the usual case: no range to make per subscriber
@@ -160,11 +180,12 @@ class Emulator:
         if since >= PUMP_EVERY_TICKS and (t4 - t0 < self._pump_busy_ns or since >= PUMP_MAX_TICKS):
             self.recorder.pump()
             since = 0
+            jobs.mask |= JOB_PUMP
             t5 = perf()
         else:
             t5 = t4
         self._since_pump = since
-        self._record_phases(t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4)
+        self._record_phases(t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4, jobs.mask)
 
     def _fault_edges(self, t_ns: int) -> None:
         faults = self.faults
@@ -206,8 +227,8 @@ class Emulator:
                 f"{n} {w / 1e3:.0f}" for n, w in zip(PHASES, o.phase_ns, strict=True)
             )
             if o.phase_p50_ns:
-                phases += " µs (medians " + "/".join(f"{w / 1e3:.0f}" for w in o.phase_p50_ns)
-                phases += ")"
+                phases += f" µs (phase mix 0x{o.mix:x}, its medians "
+                phases += "/".join(f"{w / 1e3:.0f}" for w in o.phase_p50_ns) + ")"
             else:
                 phases += " µs"
         self.recorder.event(

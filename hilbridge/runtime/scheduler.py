@@ -36,8 +36,10 @@ class Overrun:
     cpu_wall_ns: int = 0
     #: the tick's work per phase (hilbridge.runtime.stats.PHASES), if the tick records them
     phase_ns: tuple[int, ...] = ()
-    #: the phases' medians over the last second (the classification's reference)
+    #: the phases' medians over the ticks of its phase mix (TickStats.mix_p50: the
+    #: classification's reference), and that mix (hilbridge.devices.base.TickJobs' bits)
     phase_p50_ns: tuple[int, ...] = ()
+    mix: int = 0
 
 
 class Scheduler:
@@ -146,5 +148,6 @@ class Scheduler:
             used,
             over,
             stats.last_phases(),
-            stats.last_phase_p50,
+            stats.mix_p50(mix := stats.last_mix()),
+            mix,
         )

@@ -17,6 +17,10 @@ from hilbridge.units import NS_PER_S
 #: devices (readings handed over, every device's output), logging (the recorder link's pipe)
 PHASES = ("input", "plant", "sensors", "devices", "logging")
 
+#: the seconds of ticks a phase mix's medians are taken over (TickStats.mix_p50): two, so that
+#: a mix that runs once a second (the 1 Hz messages' tick) has two ticks to compare with
+MIX_SECONDS = 2
+
 #: the run histograms have 100 ns bins up to 50 ms (the last bin holds everything beyond)
 _BIN_NS = 100
 _BINS = 500_000
@@ -89,10 +93,16 @@ class TickStats:
     def __init__(self) -> None:
         self._late: list[int] = []
         self._work: list[int] = []
-        #: one list per phase (:data:`PHASES`), this second's ticks
+        #: one list per phase (:data:`PHASES`), this second's ticks, and each tick's phase mix
+        #: (the jobs that ran in it: hilbridge.devices.base.TickJobs)
         self.phases: tuple[list[int], ...] = tuple([] for _ in PHASES)
-        #: the phase medians of the last second rolled (the overrun rule's reference)
+        self.mixes: list[int] = []
+        #: the phase medians of the last second rolled, over all its ticks
         self.last_phase_p50: tuple[int, ...] = ()
+        #: the last MIX_SECONDS seconds rolled, (phases, mixes) each, newest first: the
+        #: reference of :meth:`mix_p50`, whose answers are cached until the next roll
+        self._ref: list[tuple[tuple[list[int], ...], list[int]]] = []
+        self._mix_p50: dict[int, tuple[int, ...]] = {}
         self._second_phases: list[tuple[dict[str, int], dict[str, int]]] = []
         self._overruns = 0
         self._run_hist = [0] * (_BINS + 1)
@@ -113,20 +123,44 @@ class TickStats:
         if overrun:
             self._overruns += 1
 
-    def record_phases(self, a: int, b: int, c: int, d: int, e: int) -> None:
-        """The work of each phase of the tick just run (ns, in :data:`PHASES` order)."""
+    def record_phases(self, a: int, b: int, c: int, d: int, e: int, mix: int = 0) -> None:
+        """The work of each phase of the tick just run (ns, in :data:`PHASES` order), and its
+        phase mix (the ``JOB_*`` bits of the jobs that ran in it)."""
         p = self.phases
         p[0].append(a)
         p[1].append(b)
         p[2].append(c)
         p[3].append(d)
         p[4].append(e)
+        self.mixes.append(mix)
 
     def last_phases(self) -> tuple[int, ...]:
         """The phases' work of the last tick recorded (empty if none)."""
         if not self.phases[0]:
             return ()
         return tuple(lst[-1] for lst in self.phases)
+
+    def last_mix(self) -> int:
+        """The phase mix of the last tick recorded (0 if none)."""
+        return self.mixes[-1] if self.mixes else 0
+
+    def mix_p50(self, mix: int) -> tuple[int, ...]:
+        """The phases' medians over the ticks of phase mix ``mix`` in the last
+        :data:`MIX_SECONDS` seconds rolled (the overrun rule's reference: a tick is compared
+        with ticks that ran the same jobs); the medians of all the last second's ticks if
+        none of them had that mix; empty before the first roll. Computed on the first call
+        for a mix after a roll (an overrun's, on the tick's thread: rare), then cached."""
+        got = self._mix_p50.get(mix)
+        if got is not None:
+            return got
+        cols: list[list[int]] = [[] for _ in PHASES]
+        for phases, mixes in self._ref:
+            rows = [i for i, m in enumerate(mixes) if m == mix]
+            for col, lst in zip(cols, phases, strict=True):
+                col.extend(lst[i] for i in rows)
+        got = tuple(_quantile(sorted(c), 0.5) for c in cols) if cols[0] else self.last_phase_p50
+        self._mix_p50[mix] = got
+        return got
 
     def roll(self) -> TickSummary:
         """Summary of the ticks since the last roll (one second's worth), folded into the run."""
@@ -143,11 +177,15 @@ class TickStats:
         p99: dict[str, int] = {}
         if self.phases[0]:
             for name, lst in zip(PHASES, self.phases, strict=True):
-                lst.sort()
-                p50[name], p99[name] = _quantile(lst, 0.5), _quantile(lst, 0.99)
+                ordered = sorted(lst)  # a copy: the ticks' order is the mixes' (mix_p50)
+                p50[name], p99[name] = _quantile(ordered, 0.5), _quantile(ordered, 0.99)
             self.last_phase_p50 = tuple(p50.values())
             self._second_phases.append((p50, p99))
+            self._ref.insert(0, (self.phases, self.mixes))
+            del self._ref[MIX_SECONDS:]
+            self._mix_p50 = {}
             self.phases = tuple([] for _ in PHASES)
+            self.mixes = []
         summary = TickSummary(
             ticks=len(late),
             overruns=self._overruns,
@@ -251,7 +289,8 @@ def frozen_gc(*, disable: bool = True) -> Iterator[None]:
 #: an overrun tick is *descheduled* when its thread ran for less than this share of its wall
 #: time (what the thread CPU clock says from before the spin to the tick's end)
 DESCHEDULED_BELOW = 0.5
-#: … *stretched* when, on the CPU, its work is at least this many times its phases' medians
+#: … *stretched* when, on the CPU, its work is at least this many times the medians of its
+#: phase mix's phases
 STRETCHED_AT = 3.0
 
 
@@ -265,22 +304,27 @@ def classify_overrun(
     lateness_ns: int = 0,
 ) -> str:
     """Why a tick overran (its lateness at start plus its work over the period), by this rule,
-    in this order:
+    in this order. ``phase_p50_ns`` are the medians of its *phase mix*: each phase's median
+    over the ticks of the last two seconds that ran the same jobs (the same devices sent
+    output, readings were handed over or not, input handled or not, the recorder pumped or
+    not: :meth:`TickStats.mix_p50`, ``JOB_*`` in hilbridge.devices.base), so a tick that
+    sends a status report and two MAVLink messages is compared with the ticks that do that,
+    not with the idle ticks between them:
 
     * ``descheduled``: its thread was on the CPU for less than :data:`DESCHEDULED_BELOW` of
       the wall time ``wall_ns`` over which ``cpu_ns`` was measured (from before the wait's
       spin to the end of the tick: a late wake-up counts) — the platform took the processor
       (first: a processor shared with other work inflates the medians below as well);
-    * ``own``: on the CPU, and the medians of its phases (the last second's, :data:`PHASES`)
-      add up to more than the period — its usual work does not fit;
+    * ``own``: on the CPU, and its mix's medians add up to more than the period — the usual
+      work of ticks like it does not fit;
     * ``stretched``: on the CPU, but its work (the phases' sum, else ``work_ns``) is at least
-      :data:`STRETCHED_AT` times its phases' medians — the same work ran slower (a slowed
+      :data:`STRETCHED_AT` times its mix's medians — the same work ran slower (a slowed
       processor, cache misses, a hypervisor's steal the guest does not see);
-    * ``late start``: on the CPU, at its usual pace, its own work within the period, but it
-      started ``lateness_ns`` late — a late wake-up, or the ticks before it ran over and this
-      one carries their lateness (the run of ticks that catches up after a stall: the stall is
-      classed on the tick that had it, not again on each tick behind it);
-    * ``own`` otherwise: on the CPU, at its usual pace, its work alone over the period.
+    * ``late start``: on the CPU, at its mix's usual pace, its own work within the period,
+      but it started ``lateness_ns`` late — a late wake-up, or the ticks before it ran over
+      and this one carries their lateness (the run of ticks that catches up after a stall:
+      the stall is classed on the tick that had it, not again on each tick behind it);
+    * ``own`` otherwise: on the CPU, at its mix's usual pace, its work alone over the period.
 
     ``cpu_ns`` < 0 (no CPU time measured: a fast clock) skips the descheduled test; an
     on-CPU tick before any phase medians exist (the first second) is ``unclassified``.

@@ -126,3 +126,97 @@ def test_a_stall_that_makes_a_run_of_late_ticks_counts_once() -> None:
     s = stats.roll()
     assert (s.stalls_over_0_5ms, s.stalls_over_1ms, s.stalls_over_3ms) == (2, 1, 1)
     assert stats.run_summary().stalls_over_1ms == 1
+
+
+def test_a_ticks_medians_are_those_of_the_ticks_with_its_phase_mix() -> None:
+    """Every tenth tick sends a report (mix 0x10): its devices phase is 300 µs, the others'
+    30 µs. Its reference is the ticks that sent one too, not the idle ticks between them."""
+    stats = TickStats()
+    for second in range(3):
+        for k in range(1000):
+            heavy = k % 10 == 0
+            devices = (300 + second) * US if heavy else 30 * US
+            stats.record(0, 100 * US, False)
+            stats.record_phases(7 * US, 20 * US, 20 * US, devices, 0, 0x10 if heavy else 0)
+        assert stats.last_mix() == 0
+        stats.roll()
+    # the last two seconds rolled: 100 heavy ticks at 301 µs, 100 at 302 µs (the upper median)
+    assert stats.mix_p50(0x10) == _us(7, 20, 20, 302, 0)
+    assert stats.mix_p50(0) == _us(7, 20, 20, 30, 0)
+    # a mix not seen in them: the medians of all the last second's ticks
+    assert stats.mix_p50(0x30) == stats.last_phase_p50 == _us(7, 20, 20, 30, 0)
+
+    # a heavy tick that ran at its mix's pace but woke late is a late start, not stretched
+    # (it is 4.6x the idle ticks' medians); 4x its own mix's medians is stretched
+    usual_heavy = stats.mix_p50(0x10)
+    phases = _us(7, 20, 20, 300, 0)
+    late = dict(lateness_ns=800 * US)
+    assert classify_overrun(sum(phases), sum(phases), sum(phases), phases,
+                            stats.mix_p50(0), PERIOD, **late) == "stretched"  # fmt: skip
+    assert classify_overrun(sum(phases), sum(phases), sum(phases), phases,
+                            usual_heavy, PERIOD, **late) == "late start"  # fmt: skip
+    slow = tuple(4 * p for p in phases)
+    assert classify_overrun(sum(slow), sum(slow), sum(slow), slow,
+                            usual_heavy, PERIOD, **late) == "stretched"  # fmt: skip
+    # a mix whose usual work itself exceeds the budget: own
+    stats = TickStats()
+    for k in range(1000):
+        stats.record(0, 100 * US, False)
+        stats.record_phases(7 * US, 20 * US, 20 * US, (1_200 if k == 0 else 30) * US, 0, k == 0)
+    stats.roll()
+    big = stats.mix_p50(1)
+    assert classify_overrun(sum(big), sum(big), sum(big), big, big, PERIOD) == "own"
+    assert classify_overrun(sum(big), sum(big), sum(big), big,
+                            stats.mix_p50(0), PERIOD) == "stretched"  # fmt: skip
+
+
+def test_the_emulator_records_each_ticks_jobs(tmp_path: Path) -> None:
+    """A real tick's mix: the readings handed over, and a device's bit on the ticks it sent
+    output of its own (Device.worked); the scheduler's overrun carries the mix's medians."""
+    import time
+
+    from hilbridge.devices.base import JOB_DEVICE_0, JOB_READINGS, Device, DeviceContext
+    from hilbridge.devices.endpoints import SerialEndpoint
+    from hilbridge.log.recorder import Recorder
+    from hilbridge.model.plant import Plant
+    from hilbridge.model.vehicle import load_vehicle
+    from hilbridge.runtime.clock import FastClock
+    from hilbridge.runtime.emulator import Emulator
+    from hilbridge.runtime.step import PhysicsStep
+    from hilbridge.sensors.suite import SensorSuite
+
+    class Every(Device):
+        sensors = ("compass",)
+
+        def __init__(self, name: str, ctx: DeviceContext, n: int) -> None:
+            super().__init__(name, ctx)
+            self.n, self.k = n, 0
+
+        def emit(self, t_ns: int) -> None:
+            self.k += 1
+            if self.k % self.n == 0:
+                self.worked()
+
+        def endpoint(self) -> SerialEndpoint:
+            return SerialEndpoint(str(tmp_path / self.name), 9600, "test")
+
+    ms = 1_000_000
+    vehicle = load_vehicle("adelaide_auv")
+    plant = Plant(vehicle, ms, 0)
+    with Recorder(tmp_path / "emu.mcap") as rec:
+        ctx = DeviceContext(rec, time.time_ns, plant.last_truth, lambda: plant.command)
+        a, b = Every("a", ctx, 10), Every("b", ctx, 25)
+        step = PhysicsStep(plant, SensorSuite.from_profile(vehicle, 0), rec, truth_every=100)
+        emu = Emulator(step, [a, b], rec, FastClock())
+        try:
+            for k in range(200):
+                emu.tick(k * ms)
+        finally:
+            emu.close()
+    mixes = emu.scheduler.stats.mixes
+    assert (a.job_bit, b.job_bit) == (JOB_DEVICE_0, JOB_DEVICE_0 << 1)
+    assert [k for k, m in enumerate(mixes) if m & a.job_bit] == list(range(9, 200, 10))
+    assert [k for k, m in enumerate(mixes) if m & b.job_bit] == list(range(24, 200, 25))
+    # the compass reads at its own rate: its readings' ticks carry JOB_READINGS, others not
+    readings = [k for k, m in enumerate(mixes) if m & JOB_READINGS]
+    assert 0 < len(readings) < 200
