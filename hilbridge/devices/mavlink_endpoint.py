@@ -121,7 +121,8 @@ class MavlinkEndpoint(Device):
         self.profile = profile
         self.system_id = profile.system_id
         self.component_id = profile.component_id
-        self.schedule = MessageSchedule(profile.rates_hz, start_ns)  # ValueError: a bad name
+        # ValueError: a bad name or offset
+        self.schedule = MessageSchedule(profile.rates_hz, start_ns, profile.offsets_s)
         self.telemetry = Telemetry(nav, use_ground_truth=profile.use_ground_truth)
         self._rx = ctx.recorder.channel(MAVLINK_RX_TOPIC, MAVLINK_SCHEMA_NAME)
         self._tx = ctx.recorder.channel(MAVLINK_TX_TOPIC, MAVLINK_SCHEMA_NAME)

@@ -20,6 +20,43 @@ from hilbridge.protocols.mavlink_telemetry import (
 )
 from hilbridge.units import NS_PER_S
 
+#: each stream's phase on the grid by default (s after each whole period from the start): every
+#: stream on a tick of its own — the sensors' readings fall on the ticks at whole 100 ms, the
+#: thruster controller's status round on the 7 ticks from 10 ms (its ``status_offset_s``), so
+#: that no tick carries two heavy jobs (docs/protocols.md §11). The 4 Hz VFR_HUD falls at 5, 255,
+#: 505, 755 ms: on 5 and 55 mod 100, where nothing else is
+DEFAULT_OFFSETS_S: dict[str, float] = {
+    "ATTITUDE": 0.020,
+    "SCALED_IMU": 0.030,
+    "SCALED_PRESSURE": 0.040,
+    "LOCAL_POSITION_NED": 0.060,
+    "GLOBAL_POSITION_INT": 0.070,
+    "SERVO_OUTPUT_RAW": 0.080,
+    "VFR_HUD": 0.005,
+    "HEARTBEAT": 0.050,
+    "SYS_STATUS": 0.150,
+    "SYSTEM_TIME": 0.250,
+}
+
+
+def offset_problems(
+    offsets_s: Mapping[str, float], rates_hz: Mapping[str, float] | None = None
+) -> list[tuple[str, str]]:
+    """What is wrong with a profile's ``offsets_s`` (key, problem): a message we do not send, or
+    an offset outside [0, the message's period)."""
+    rates = dict(DEFAULT_RATES_HZ)
+    rates.update(rates_hz or {})
+    out = []
+    for name, off in offsets_s.items():
+        key = f"offsets_s.{name}"
+        if name not in MESSAGE_IDS:
+            out.append((key, f"not a message we send ({', '.join(MESSAGE_IDS)})"))
+            continue
+        p = period_ns(rates[name])
+        if not (math.isfinite(off) and off >= 0 and (not p or round(off * NS_PER_S) < p)):
+            out.append((key, f"must be >= 0 and below the message's period, got {off}"))
+    return out
+
 
 class _Slot:
     __slots__ = ("due_ns", "period_ns")
@@ -35,21 +72,34 @@ class MessageSchedule:
 
     At most one of each message per :meth:`due` call: a rate above the caller's tick rate is
     capped at it, and the deadlines it misses are counted in :attr:`skipped` (the grid is
-    kept: the next deadline is the first on it after now). A rate changed at run time starts
-    a new grid at the time of the change (the first message goes out at once).
+    kept: the next deadline is the first on it after now). Each stream's grid starts at
+    ``start_ns`` plus its offset (``offsets_s`` over :data:`DEFAULT_OFFSETS_S`), so the streams
+    fall on ticks of their own. A rate changed at run time starts a new grid at the time of the
+    change (the first message goes out at once).
     """
 
-    def __init__(self, rates_hz: Mapping[str, float] | None = None, start_ns: int = 0) -> None:
+    def __init__(
+        self,
+        rates_hz: Mapping[str, float] | None = None,
+        start_ns: int = 0,
+        offsets_s: Mapping[str, float] | None = None,
+    ) -> None:
         rates = dict(DEFAULT_RATES_HZ)
         rates.update(rates_hz or {})
-        problems = rate_problems(rates)
+        offsets = dict(DEFAULT_OFFSETS_S)
+        offsets.update(offsets_s or {})
+        # a default offset a changed rate's period no longer holds wraps into it
+        problems = rate_problems(rates) + offset_problems(offsets_s or {}, rates)
         if problems:
             raise ValueError("; ".join(f"{k}: {p}" for k, p in problems))
         #: the configured periods, what "default" (interval 0) returns to
         self.defaults = {name: period_ns(rates[name]) for name in MESSAGE_IDS}
-        self._slots = {name: _Slot(p, start_ns) for name, p in self.defaults.items()}
+        self._slots = {
+            name: _Slot(p, start_ns + (round(offsets[name] * NS_PER_S) % p if p else 0))
+            for name, p in self.defaults.items()
+        }
         self.skipped = 0
-        self.next_due_ns = start_ns
+        self._update_next()
 
     def period_of(self, name: str) -> int:
         """The current period (ns), 0 when off."""

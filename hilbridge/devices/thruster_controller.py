@@ -55,7 +55,9 @@ class _ControllerBase(Device):
             bank, round(settings.watchdog_timeout_s * NS_PER_S), settings.armed_at_start
         )
         self.status_period_ns = round(NS_PER_S / settings.status_rate_hz)
-        self._next_status_ns = 0
+        # a round starts status_offset_s into each period: on ticks of its own
+        # (docs/protocols.md, "When each periodic job runs")
+        self._next_status_ns = round(settings.status_offset_s * NS_PER_S) % self.status_period_ns
         self._counter = 0
         self._rpm: tuple[float, ...] = (0.0,) * bank.count
         self._current: tuple[float, ...] = (0.0,) * bank.count

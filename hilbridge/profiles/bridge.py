@@ -64,13 +64,20 @@ class ThrusterController:
     serial_baud: int = 115_200
     #: how often the controller reports each thruster's status
     status_rate_hz: float = 10.0
+    #: when in each status period a round starts (s): off the sensors' ticks at whole 100 ms
+    #: and MAVLink's streams (docs/protocols.md, "When each periodic job runs")
+    status_offset_s: float = 0.010
     #: setpoints that stop arriving for longer than this drive the thrusters to zero
     watchdog_timeout_s: float = 0.5
     #: start armed (a real controller starts disarmed and must be armed by the onboard side)
     armed_at_start: bool = False
 
     def problems(self) -> list[tuple[str, str]]:
-        return _positive(self, "serial_baud", "status_rate_hz", "watchdog_timeout_s")
+        out = _positive(self, "serial_baud", "status_rate_hz", "watchdog_timeout_s")
+        off = self.status_offset_s
+        if not (off >= 0 and (self.status_rate_hz <= 0 or off * self.status_rate_hz < 1)):
+            out.append(("status_offset_s", f"must be >= 0 and below the status period, got {off}"))
+        return out
 
 
 @dataclass(frozen=True)
@@ -99,6 +106,9 @@ class Mavlink:
     component_id: int = 1
     #: message name → rate (Hz); a ground station can change them at run time
     rates_hz: dict[str, float] = field(default_factory=dict)
+    #: message name → its phase in its period (s), over the defaults that put every stream on
+    #: a tick of its own (hilbridge.devices.mavlink_schedule.DEFAULT_OFFSETS_S)
+    offsets_s: dict[str, float] = field(default_factory=dict)
     #: send ground truth instead of what the sensors measure (a debugging aid)
     use_ground_truth: bool = False
     #: latency, jitter and loss of the telemetry link (per message; seeded by the run)
@@ -110,6 +120,9 @@ class Mavlink:
     def problems(self) -> list[tuple[str, str]]:
         out = [
             (f"rates_hz.{k}", f"must be >= 0, got {v}") for k, v in self.rates_hz.items() if v < 0
+        ]
+        out += [
+            (f"offsets_s.{k}", f"must be >= 0, got {v}") for k, v in self.offsets_s.items() if v < 0
         ]
         if not 1 <= self.system_id <= 255:
             out.append(("system_id", f"must be 1..255, got {self.system_id}"))

@@ -183,16 +183,13 @@ def _mavlink(b: Build) -> list[Device]:
     if profile.url.startswith("pty:") and not Path(profile.url[4:]).is_absolute():
         # pty:<name> lives in the run directory, beside the other devices' links
         profile = replace(profile, url=f"pty:{b.ctx.run_dir / profile.url[4:]}")
-    return [
-        MavlinkEndpoint(
-            "mavlink",
-            b.ctx,
-            profile,
-            nav,
-            signing_key=b.mavlink_key,
-            pty_group=b.ctx.pty_group,
+    try:
+        endpoint = MavlinkEndpoint(
+            "mavlink", b.ctx, profile, nav, signing_key=b.mavlink_key, pty_group=b.ctx.pty_group
         )
-    ]
+    except ValueError as exc:  # a message name or an offset the schedule refuses
+        raise ProfileError(b.bridge.source, "mavlink", str(exc)) from None
+    return [endpoint]
 
 
 def _autopilot(b: Build) -> list[Device]:

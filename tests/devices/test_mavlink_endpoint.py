@@ -181,9 +181,9 @@ def counts(msgs: list[Any]) -> dict[str, int]:
 
 
 def connect(dev: MavlinkEndpoint, gcs: Any) -> list[Any]:
-    """The first 10 ms of ticks (everything is due at t = 0 and leaves a few messages per
-    tick): the ground station hears us and learns where we are."""
-    for t in range(0, 10 * MS, MS):
+    """The first 300 ms of ticks (every stream has been due once: the last, SYSTEM_TIME, at
+    250 ms, DEFAULT_OFFSETS_S): the ground station hears us and learns where we are."""
+    for t in range(0, 300 * MS, MS):
         dev.service(t)
     return drain(gcs)
 
@@ -352,6 +352,7 @@ def test_get_interval_and_other_commands(
 def test_request_data_stream(make_device: Callable[..., MavlinkEndpoint], gcs: Any) -> None:
     dev = make_device()
     connect(dev, gcs)
+    run(dev, 300 * MS, S, gcs)  # up to 1 s: ATTITUDE's next is at 1.02 s, on its grid
     gcs.mav.request_data_stream_send(1, 1, mavlink2.MAV_DATA_STREAM_POSITION, 1, 1)
     deliver(dev, S)
     got = counts(run(dev, S, 5 * S, gcs))
@@ -416,7 +417,8 @@ def test_tcpin_serves_a_client_that_comes_back(sink: MemorySink, vehicle: Vehicl
             client = mavutil.mavlink_connection(url, source_system=GCS_SYSTEM)
             try:
                 select.select([dev.link.fileno()], [], [], 2.0)  # the client is waiting
-                start = (4 * round_ + 1) * S
+                # on HEARTBEAT's grid (its offset, 50 ms): three in three seconds
+                start = (4 * round_ + 1) * S + 50 * MS
                 assert len(of_type(run(dev, start, start + 3 * S, client), "HEARTBEAT")) == 3
                 client.mav.timesync_send(0, round_ + 1)
                 deliver(dev, start + 3 * S)
@@ -447,8 +449,11 @@ def test_serial_line_never_blocks(sink: MemorySink, vehicle: Vehicle) -> None:
             )  # the client is whatever is on the other end
             assert dev.endpoint().to_json()["device"] == os.ttyname(slave)
             run(dev, 0, 10 * S)  # ~400 kB of telemetry
-            # what waited more than a second (model time) for the line was dropped, whole
-            assert dev.counters()["link_tx_dropped_late"] > 0
+            # what waited more than a second (model time) for the line, or found the queue
+            # full, was dropped, whole (which of the two depends on where the kernel's buffer
+            # ended: a packet it took in part is never dropped late, the stream stays framed)
+            c = dev.counters()
+            assert c.get("link_tx_dropped_late", 0) + c.get("link_tx_dropped_backlog", 0) > 0
             assert dev.link.io.pending <= 1.1 * 1000 * 60  # ≤ 1 s of 1000 msg/s
             peer = mavlink2.MAVLink(None, srcSystem=GCS_SYSTEM)
             got: list[Any] = []

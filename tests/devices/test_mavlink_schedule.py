@@ -28,12 +28,32 @@ def test_default_rates_over_ten_seconds() -> None:
     assert {n: len(ts) for n, ts in sent.items()} == {
         n: round(10 * hz) for n, hz in DEFAULT_RATES_HZ.items()
     }
-    assert sent["ATTITUDE"][:3] == [0, 100 * MS, 200 * MS]
+    assert sent["ATTITUDE"][:3] == [20 * MS, 120 * MS, 220 * MS]  # its offset, 20 ms
+
+
+def test_by_default_every_stream_has_ticks_of_its_own() -> None:
+    """DEFAULT_OFFSETS_S: over a second of 1 ms ticks no two streams fall on one tick, and
+    none on the sensors' ticks (whole 100 ms) or the thruster status round's (10-16 ms)."""
+    sent = run_schedule(MessageSchedule(), 0, NS_PER_S)
+    ticks = [t // MS for times in sent.values() for t in times]
+    assert len(ticks) == len(set(ticks)) == sum(round(hz) for hz in DEFAULT_RATES_HZ.values())
+    assert not [k for k in ticks if k % 100 in (0, *range(10, 17))]
+
+
+def test_offsets_are_checked_and_move_a_stream_on_its_grid() -> None:
+    s = MessageSchedule(offsets_s={"HEARTBEAT": 0.5, "ATTITUDE": 0.0})
+    sent = run_schedule(s, 0, 2 * NS_PER_S)
+    assert sent["HEARTBEAT"] == [500 * MS, 1500 * MS]
+    assert sent["ATTITUDE"][:2] == [0, 100 * MS]
+    with pytest.raises(ValueError, match=r"offsets_s\.ATTITUDE: must be >= 0 and below"):
+        MessageSchedule(offsets_s={"ATTITUDE": 0.1})  # its period: 100 ms
+    with pytest.raises(ValueError, match=r"offsets_s\.RAW_IMU: not a message we send"):
+        MessageSchedule(offsets_s={"RAW_IMU": 0.0})
 
 
 @given(rate_hz=st.floats(0.1, 1000.0), seconds=st.integers(1, 5))
 def test_deadlines_are_absolute(rate_hz: float, seconds: int) -> None:
-    s = MessageSchedule({"ATTITUDE": rate_hz})
+    s = MessageSchedule({"ATTITUDE": rate_hz}, offsets_s={"ATTITUDE": 0.0})
     end = seconds * NS_PER_S
     times = run_schedule(s, 0, end)["ATTITUDE"]
     period = s.period_of("ATTITUDE")

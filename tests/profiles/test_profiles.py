@@ -214,3 +214,25 @@ def test_cli_reports_a_bad_profile_in_one_line(tmp_path: Path, write_variant) ->
         f"hilbridge sim: error: {path}: rigid_body.mass_kg: must be > 0, got -1.0"
     )
     assert "Traceback" not in proc.stderr
+
+
+def test_the_periodic_jobs_offsets_are_checked(tmp_path: Path) -> None:
+    """A job's phase in its period (thruster_controller.status_offset_s, [mavlink.offsets_s])
+    must be inside that period: refused with the file and the key."""
+    from hilbridge.profiles.bridge import load_bridge_profile
+
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[bridge]\nname = "b"\n[thruster_controller]\nstatus_offset_s = 0.1\n')
+    with pytest.raises(ProfileError, match=r"bad\.toml.*status_offset_s: must be >= 0 and below"):
+        load_bridge_profile(bad)
+    bad.write_text('[bridge]\nname = "b"\n[mavlink.offsets_s]\nHEARTBEAT = -0.5\n')
+    with pytest.raises(ProfileError, match=r"bad\.toml.*offsets_s\.HEARTBEAT: must be >= 0"):
+        load_bridge_profile(bad)
+    good = tmp_path / "good.toml"
+    good.write_text(
+        '[bridge]\nname = "b"\n[thruster_controller]\nstatus_offset_s = 0.05\n'
+        "[mavlink.offsets_s]\nHEARTBEAT = 0.5\n"
+    )
+    profile = load_bridge_profile(good)
+    assert profile.thruster_controller.status_offset_s == 0.05
+    assert profile.mavlink.offsets_s == {"HEARTBEAT": 0.5}
