@@ -117,27 +117,38 @@ CLIENT = textwrap.dedent("""
     sends, nbytes, k = [], 0, 0
     t0 = time.monotonic()
     next_send = t0
-    while time.monotonic() - t0 < seconds:
-        now = time.monotonic()
-        if now >= next_send:
-            level = (5.0, 9.0, 0.0, -5.0)[(k // 40) % 4]   # change every 2 s
-            for m in sp:
-                data = m.encode({"Mode": 0, "Counter": k % 16, "Thrust": level, "SpeedLevel": 0})
-                wall = time.time_ns()
-                bus.send(can.Message(arbitration_id=m.frame_id, data=data, is_extended_id=False))
-                if m is sp[0]:
-                    sends.append(wall)
-            k += 1
-            next_send += 0.05
-        for key, _ in sel.select(timeout=max(0.0, min(0.005, next_send - time.monotonic()))):
-            if key.data is None:
-                while mav.recv_match(blocking=False) is not None:
-                    pass
-            else:
-                nbytes += len(key.data.read(65536))
-        while bus.recv(timeout=0) is not None:
-            pass
-    bus.shutdown()
+    try:  # until the time is up, or the bridge has ended (its ptys hang up)
+        while time.monotonic() - t0 < seconds:
+            now = time.monotonic()
+            if now >= next_send:
+                level = (5.0, 9.0, 0.0, -5.0)[(k // 40) % 4]   # change every 2 s
+                for m in sp:
+                    data = m.encode({"Mode": 0, "Counter": k % 16, "Thrust": level,
+                                     "SpeedLevel": 0})
+                    wall = time.time_ns()
+                    bus.send(can.Message(arbitration_id=m.frame_id, data=data,
+                                         is_extended_id=False))
+                    if m is sp[0]:
+                        sends.append(wall)
+                k += 1
+                next_send += 0.05
+            for key, _ in sel.select(timeout=max(0.0, min(0.005, next_send - time.monotonic()))):
+                if key.data is None:
+                    while mav.recv_match(blocking=False) is not None:
+                        pass
+                else:
+                    nbytes += len(key.data.read(65536))
+            while bus.recv(timeout=0) is not None:
+                pass
+    except (OSError, serial.SerialException, can.CanError):
+        pass  # the run ended before this client: its lines are gone, a clean end
+    try:
+        bus.shutdown()  # closes the channel (C): fails on a pty that hung up
+    except can.CanError:
+        bus.serialPortOrig.close()
+    for p in ports:
+        p.close()
+    mav.close()
     json.dump({"sends": sends, "serial_bytes": nbytes}, sys.stdout)
 """)
 

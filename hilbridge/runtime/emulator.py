@@ -236,7 +236,7 @@ class Emulator:
             LogLevel.WARNING,
             f"{kind}: tick {o.tick} woke {o.lateness_ns / 1e3:.0f} µs late and "
             f"worked {o.work_ns / 1e3:.0f} µs{_on_cpu(o)} (period "
-            f"{self.plant.dt_ns / 1e3:.0f} µs){phases}; class {why}",
+            f"{self.plant.dt_ns / 1e3:.0f} µs){phases}{_after(o)}; class {why}",
             name="scheduler",
             publish_time_ns=self.clock.wall_ns(),
         )
@@ -268,6 +268,14 @@ def write_endpoints(path: Path, endpoints: dict[str, Any], *, group: int | None 
         write_private(path, (json.dumps(endpoints, indent=2) + "\n").encode(), group=group)
     except OSError as exc:
         raise HilbridgeError(f"{path}: cannot write the endpoints file: {exc.strerror}") from None
+
+
+def _after(o: Overrun) -> str:
+    """What the loop did between the tick before and this one (its lateness includes it)."""
+    if not o.after:
+        return ""
+    what = "the second's statistics rolled" if o.after == "roll" else "a gc pass"
+    return f"; after {what} ({o.after_ns / 1e3:.0f} µs)"
 
 
 def _on_cpu(o: Overrun) -> str:

@@ -40,6 +40,11 @@ class Overrun:
     #: classification's reference), and that mix (hilbridge.devices.base.TickJobs' bits)
     phase_p50_ns: tuple[int, ...] = ()
     mix: int = 0
+    #: what the loop did between the tick before and this one, if anything but wait: the
+    #: second's statistics rolled ("roll") or a young-generation gc pass ("gc"), and how long
+    #: it took (ns): time that shows as this tick's lateness
+    after: str = ""
+    after_ns: int = 0
 
 
 class Scheduler:
@@ -72,6 +77,10 @@ class Scheduler:
         self.missed = 0
         self.overruns = 0
         self._stop = False
+        #: the tick that followed the last roll / gc pass, and what that took (Overrun.after)
+        self._after_k = -1
+        self._after = ""
+        self._after_ns = 0
 
     def stop(self) -> None:
         """Ask the loop to end after the current tick (safe from a signal handler)."""
@@ -115,15 +124,23 @@ class Scheduler:
                         self.missed += 1
                     if self.on_overrun is not None:
                         self.on_overrun(self._overrun(k - 1, deadline, lateness, work, cpu))
-                if (
-                    not roll(deadline)
-                    and not self.gc_in_loop
+                if deadline >= roll.next_ns:  # a second's end: its statistics rolled
+                    t_roll = now()
+                    roll(deadline)
+                    self._mark(k, "roll", now() - t_roll)
+                elif (
+                    not self.gc_in_loop
                     and lateness + work < period // 2
                     and gc.get_count()[0] > _GC_YOUNG_THRESHOLD
                 ):
+                    t_gc = now()
                     gc.collect(0)
+                    self._mark(k, "gc", now() - t_gc)
         stats.roll()
         return stats.run_summary()
+
+    def _mark(self, k: int, what: str, took_ns: int) -> None:
+        self._after_k, self._after, self._after_ns = k, what, took_ns
 
     def _overrun(
         self,
@@ -150,4 +167,5 @@ class Scheduler:
             stats.last_phases(),
             stats.mix_p50(mix := stats.last_mix()),
             mix,
+            *((self._after, self._after_ns) if self._after_k == k else ()),
         )

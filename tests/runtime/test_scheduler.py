@@ -109,3 +109,24 @@ def test_fast_clock_reports_no_cpu_time() -> None:
     s = Scheduler(StallingClock(), MS, lambda t: None, on_overrun=overruns.append)
     s.run(end_ns=20 * MS)
     assert overruns and all(o.cpu_ns == -1 for o in overruns)
+
+
+def test_an_overrun_says_what_the_loop_did_before_it() -> None:
+    """The second's roll runs between two ticks: a slow one (here its hook sleeps 3 ms) makes
+    the next tick late, and that tick's overrun says so, with how long the roll took."""
+    import time
+
+    got: list[Overrun] = []
+    s = Scheduler(
+        RealtimeClock(),
+        MS,
+        lambda t: None,
+        on_second=lambda t, summ: time.sleep(0.003),
+        on_overrun=got.append,
+    )
+    s.run(end_ns=1_100 * MS)
+    after_roll = [o for o in got if o.tick == 1_001]
+    assert after_roll and after_roll[0].after == "roll"
+    assert after_roll[0].after_ns >= 3 * MS and after_roll[0].lateness_ns >= 2 * MS
+    # the ticks behind it carry no roll of their own
+    assert all(o.after != "roll" for o in got if o.tick != 1_001)
