@@ -3,9 +3,18 @@ is taken away, with no hilbridge code involved. Compare bench_realtime's overrun
 
     python benchmarks/bench_platform.py [--seconds 30]
     python benchmarks/bench_platform.py --gaps-json [--seconds 10]
+    python benchmarks/bench_platform.py --ticks-json [--seconds 10]
 
 ``--gaps-json``: the gap probe alone, its gaps (ns) as one JSON line (bench_realtime.py
 ``--against-platform`` runs it in windows between the bridge's).
+
+``--ticks-json``: a probe that *waits as the bridge does*: hilbridge's own fixed-rate loop
+(:class:`hilbridge.runtime.scheduler.Scheduler` on the real-time clock's hybrid wait, a sleep
+then a 0.5 ms spin, its gc policy, its per-second roll) at 1 kHz with an empty tick; its run
+summary (stalls over 0.5, 1, 3 ms as runs of late ticks, max lateness, missed ticks) as one
+JSON line. The gap probe spins all the time, so its processor never goes idle; a loop that
+sleeps lets it idle between ticks, and on a virtual machine an idle processor is given back to
+the host, whose wake-up can be late: this probe pays that as the bridge does, the gap probe not.
 
 On the last processor (where ``hilbridge run`` pins its loop), with gc off:
 
@@ -36,6 +45,23 @@ def gaps(seconds: float) -> list[int]:
     return out
 
 
+def hybrid_ticks(seconds: float, spin_ns: int | None = None) -> dict[str, int]:
+    """hilbridge's loop with nothing to do (module docstring, ``--ticks-json``); ``spin_ns``:
+    its wait's spin instead of the clock's default (a whole period or more: it never sleeps)."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    from hilbridge.runtime.clock import RealtimeClock
+    from hilbridge.runtime.scheduler import Scheduler
+
+    gc.enable()  # the Scheduler's own policy (frozen_gc) takes it from here
+    clock = RealtimeClock() if spin_ns is None else RealtimeClock(spin_ns=spin_ns)
+    loop = Scheduler(clock, 1_000_000, lambda t: None)
+    summary = loop.run(round(seconds * 1e9))
+    return summary.as_dict() | {"missed": loop.missed}
+
+
 def fixed_work(seconds: float) -> list[int]:
     now = time.perf_counter_ns
 
@@ -58,10 +84,19 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=30.0, help="per probe (default 30)")
     ap.add_argument("--gaps-json", action="store_true", help="the gap probe alone, as JSON")
+    ap.add_argument(
+        "--ticks-json", action="store_true", help="the bridge's loop with an empty tick, as JSON"
+    )
+    ap.add_argument("--spin-us", type=float, help="--ticks-json: the wait's spin (µs)")
     args = ap.parse_args()
     cpu = sorted(os.sched_getaffinity(0))[-1]
     os.sched_setaffinity(0, {cpu})
     gc.disable()
+    if args.ticks_json:
+        spin = None if args.spin_us is None else round(args.spin_us * 1e3)
+        got = hybrid_ticks(args.seconds, spin)
+        print(json.dumps({"cpu": cpu, "seconds": args.seconds, **got}))
+        return
     if args.gaps_json:
         print(json.dumps({"cpu": cpu, "seconds": args.seconds, "gaps_ns": gaps(args.seconds)}))
         return

@@ -69,6 +69,19 @@ two seconds: stretched = on the CPU, its work ≥ 3× its mix's medians; own = i
 themselves over the period, or its work over the period at its mix's pace.
 Targets: the bridge's rate of stalls over 1 ms not significantly above the probe's (the
 intervals overlap); own overruns: 0.
+For each bridge tick late by more than 1 ms that starts a stall, where its time went (from
+the overrun lines of the tick and the one before it): the tick before ran long (its class, the
+phase furthest over its mix's median, and which devices' jobs ran in it), the loop's roll of
+the second's statistics or a gc pass between the two, or the wait itself — preempted in the
+spin (its thread's CPU time under half the wall time) or woken late from the sleep.
+``--diagnose`` adds two columns, windows in turn with the others: the bridge without its
+clients (what the neighbours on the other processor cost), and a probe that waits as the
+bridge does (``bench_platform.py --ticks-json``: hilbridge's loop, hybrid sleep + spin, empty
+tick). The gap probe never sleeps, so its processor never idles: it is the issue's floor, but
+not a like-for-like one for a loop that sleeps between ticks. ``--spin-us N``: the bridge's
+clock (and the hybrid probe's) spins N µs before each deadline instead of 500 (N ≥ 1000:
+it never sleeps, at the price of a whole core), to test whether the sleep's wake-up is where
+the stalls come from.
 """
 
 from __future__ import annotations
@@ -525,25 +538,86 @@ def poisson_interval(k: int) -> tuple[float, float]:
 STALL_MS = ((0.5, "0_5ms"), (1.0, "1ms"), (3.0, "3ms"))
 
 
-def bridge_window(args: argparse.Namespace, tmp: Path) -> dict[str, Any]:
-    """One window of the full bridge (module docstring): its stalls, max, missed, classes."""
+#: ``hilbridge run`` with the real-time clock's spin set to %d ns (``--spin-us``): a spin of a
+#: whole period or more never sleeps, so the loop's processor never idles (as the gap probe's)
+SPIN_WRAPPER = (
+    "import sys; from hilbridge.runtime.clock import RealtimeClock as C; "
+    "C.__init__.__defaults__ = (%d, 'hybrid'); "
+    "from hilbridge.cli import main; sys.argv[0] = 'hilbridge'; sys.exit(main())"
+)
+
+#: an overrun's /events line (hilbridge.runtime.emulator.Emulator._on_overrun), its numbers
+_OVERRUN = (
+    r"tick (?P<tick>\d+) woke (?P<late>\d+) µs late and worked (?P<work>\d+) µs"
+    r"(?:, (?P<cpu>\d+) µs of (?P<wall>\d+) µs on the CPU)?"
+    r"(?:.*?; phases input (?P<p0>\d+), plant (?P<p1>\d+), sensors (?P<p2>\d+), "
+    r"devices (?P<p3>\d+), logging (?P<p4>\d+) µs"
+    r"(?: \(phase mix 0x(?P<mix>[0-9a-f]+), its medians (?P<med>[\d/]+)\))?)?"
+    r"(?:; after (?P<after>the second's statistics rolled|a gc pass) \((?P<after_us>\d+) µs\))?"
+    r"; class (?P<cls>[\w ]+)$"
+)
+_PHASE_NAMES = ("input", "plant", "sensors", "devices", "logging")
+
+
+def stall_sources(overruns: dict[int, dict[str, Any]], devices: list[str]) -> dict[str, int]:
+    """Where the time went for each tick late by > 1 ms that starts a stall (the tick before
+    it was not): the tick before ran long (which phase, beyond its mix's median, and which
+    jobs ran in it), the loop's roll or gc pass between the two, or the wait itself — its
+    thread preempted in the spin (CPU time under half the wall time), or woken late from the
+    sleep (on the CPU from the spin on: the time went before it)."""
+    out: dict[str, int] = defaultdict(int)
+    for k, o in overruns.items():
+        if o["late"] <= 1000:
+            continue
+        prev = overruns.get(k - 1)
+        if prev is not None and prev["late"] > 1000:
+            continue  # inside a stall, not its start
+        if prev is not None and prev["work"] >= 500:
+            where = f"tick before ran {prev['cls']}"
+            if prev.get("p0") is not None and prev.get("med"):
+                med = [int(x) for x in prev["med"].split("/")]
+                excess = [int(prev[f"p{i}"]) - med[i] for i in range(5)]
+                where += f", most in {_PHASE_NAMES[excess.index(max(excess))]}"
+            mix = int(prev.get("mix") or "0", 16)
+            jobs = [d for i, d in enumerate(devices) if mix & (16 << i)]
+            where += f" (jobs: {', '.join(jobs) or 'none of the devices'})"
+        elif o.get("after"):
+            where = "after the roll" if "roll" in o["after"] else "after a gc pass"
+        elif o.get("cpu") is not None and int(o["cpu"]) < 0.5 * int(o["wall"]):
+            where = "in the wait: preempted in the spin"
+        else:
+            where = "in the wait: woken late from the sleep"
+        out[where] += 1
+    return dict(out)
+
+
+def bridge_window(args: argparse.Namespace, tmp: Path, clients: bool = True) -> dict[str, Any]:
+    """One window of the full bridge (module docstring): its stalls, max, missed, classes,
+    and where each > 1 ms stall's time went (:func:`stall_sources`). ``clients``: with the
+    client on every port (else the bridge alone: the neighbours' share, ``--diagnose``)."""
     import re
 
     mcap, ep_file = tmp / "bench.mcap", tmp / "endpoints.json"
     ep_file.unlink(missing_ok=True)
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     cmd = [sys.executable, "-m", "hilbridge.cli", "run", "--out", str(mcap)]
+    if args.spin_us is not None:  # the same run, its clock's spin changed (a diagnostic)
+        cmd[1:3] = ["-c", SPIN_WRAPPER % round(args.spin_us * 1e3), "run"]
     cmd += ["--endpoints", str(ep_file), "--run-dir", str(tmp / "run")]
     cmd += ["--duration", str(args.window + 2), "--rt-priority", str(args.rt_priority)]
     emu, pin = start_bridge(cmd, env, REPO, ep_file)
-    client = subprocess.Popen(
-        [sys.executable, "-c", CLIENT, str(ep_file), str(args.window + 2)],
-        env=env,
-        stdout=subprocess.DEVNULL,
-        preexec_fn=pin,
-    )
+    devices = list(json.loads(ep_file.read_text())["devices"])
+    client = None
+    if clients:
+        client = subprocess.Popen(
+            [sys.executable, "-c", CLIENT, str(ep_file), str(args.window + 2)],
+            env=env,
+            stdout=subprocess.DEVNULL,
+            preexec_fn=pin,
+        )
     emu.wait()
-    client.wait()
+    if client is not None:
+        client.wait()
     log = open_log(mcap)
     every = list(log.iter_messages(["/runtime/ticks"]))
     kept = every[1 : 1 + int(args.window)]  # the first second is start-up
@@ -552,37 +626,57 @@ def bridge_window(args: argparse.Namespace, tmp: Path) -> dict[str, Any]:
     t0 = kept[0].log_time_ns - 1_000_000_000
     t1 = kept[-1].log_time_ns
     classes: dict[str, int] = defaultdict(int)
+    overruns: dict[int, dict[str, Any]] = {}
     for m in log.iter_messages(["/events"]):
         if m.data.get("name") == "scheduler" and t0 <= m.log_time_ns < t1:
             found = re.search(r"class ([\w ]+)$", m.data["message"])
             classes[found.group(1) if found else "unclassified"] += 1
+            o = re.search(_OVERRUN, m.data["message"])
+            if o is not None:
+                d = o.groupdict()
+                d["late"], d["work"] = int(d["late"]), int(d["work"])
+                overruns[int(d["tick"])] = d
     ticks = [m.data for m in kept]
     out: dict[str, Any] = {
         "seconds": len(ticks),
         "max_ns": max(t["lateness_max_ns"] for t in ticks),
         "missed": ticks[-1]["missed_total"] - every[0].data["missed_total"],
         "classes": dict(classes),
+        "sources": stall_sources(overruns, devices),
     }
     for _, key in STALL_MS:
         out[key] = sum(t.get(f"stalls_over_{key}", 0) for t in ticks)
     return out
 
 
-def probe_window(args: argparse.Namespace) -> dict[str, Any]:
-    """One window of bench_platform's gap probe on the bridge's processor."""
-    probe = [sys.executable, str(REPO / "benchmarks" / "bench_platform.py"), "--gaps-json"]
+def probe_window(args: argparse.Namespace, wait: str = "spin") -> dict[str, Any]:
+    """One window of bench_platform's probe on the bridge's processor: the gap probe
+    (``spin``: it never sleeps), or hilbridge's loop with an empty tick (``hybrid``: it waits
+    as the bridge does, a sleep and a spin; ``--diagnose``)."""
+    probe = [sys.executable, str(REPO / "benchmarks" / "bench_platform.py")]
+    probe.append("--gaps-json" if wait == "spin" else "--ticks-json")
+    if wait != "spin" and args.spin_us is not None:
+        probe += ["--spin-us", str(args.spin_us)]
     got = subprocess.run(
         [*probe, "--seconds", str(args.window)],
         capture_output=True,
         text=True,
         check=True,
     )
-    gaps = json.loads(got.stdout)["gaps_ns"]
-    out: dict[str, Any] = {
+    data = json.loads(got.stdout)
+    if wait != "spin":  # a Scheduler's run summary: stalls counted as the bridge's are
+        out = {"seconds": args.window, "max_ns": data["lateness_max_ns"]}
+        out |= {"missed": data["missed"], "classes": {}, "sources": {}}
+        for _, key in STALL_MS:
+            out[key] = data[f"stalls_over_{key}"]
+        return out
+    gaps = data["gaps_ns"]
+    out = {
         "seconds": args.window,
         "max_ns": max(gaps, default=0),
         "missed": sum(g // 1_000_000 for g in gaps),
         "classes": {},
+        "sources": {},
     }
     for ms, key in STALL_MS:
         out[key] = sum(g > ms * 1e6 for g in gaps)
@@ -593,21 +687,30 @@ def against_platform(args: argparse.Namespace) -> None:
     """The bridge against the platform's floor, alternating windows (module docstring)."""
     tmp = Path(args.out or tempfile.mkdtemp(prefix="hilbridge-bench-floor-"))
     pairs = max(1, round(args.minutes * 60 / (2 * args.window)))
-    sides: dict[str, list[dict[str, Any]]] = {"bridge": [], "probe": []}
+    # the bridge and the gap probe (the issue's floor); --diagnose: also the bridge without
+    # its clients and the probe that waits as the bridge does (each window in turn)
+    makers: dict[str, Any] = {
+        "bridge": lambda i: bridge_window(args, tmp / f"w{i}"),
+        "probe": lambda i: probe_window(args),
+    }
+    if args.diagnose:
+        makers["no clients"] = lambda i: bridge_window(args, tmp / f"n{i}", clients=False)
+        makers["hybrid probe"] = lambda i: probe_window(args, "hybrid")
+    sides: dict[str, list[dict[str, Any]]] = {side: [] for side in makers}
     for i in range(pairs):
-        b = bridge_window(args, tmp / f"w{i}")
-        p = probe_window(args)
-        sides["bridge"].append(b)
-        sides["probe"].append(p)
-        print(f"window {i + 1}/{pairs}: bridge {b}; probe {p}", flush=True)
+        for side, make in makers.items():
+            sides[side].append(make(i))
+        print(f"window {i + 1}/{pairs}: " + "; ".join(f"{s} {w[-1]}" for s, w in sides.items()))
     total = {side: _sum_windows(w) for side, w in sides.items()}
     minutes = {side: total[side]["seconds"] / 60 for side in sides}
     print(
-        f"\n{pairs} pairs of {args.window:g} s windows, rt-priority {args.rt_priority}: "
-        f"bridge {total['bridge']['seconds']} s, probe {total['probe']['seconds']:g} s"
+        f"\n{pairs} rounds of {args.window:g} s windows, rt-priority {args.rt_priority}: "
+        + ", ".join(f"{side} {total[side]['seconds']:g} s" for side in sides)
     )
-    print(f"{'per minute (95 % interval)':30s} {'bridge':>24s} {'platform probe':>24s}")
-    rates: dict[str, dict[str, tuple[float, float]]] = {"bridge": {}, "probe": {}}
+    names = {"probe": "platform probe"}
+    heads = "".join(f" {names.get(side, side):>24s}" for side in sides)
+    print(f"{'per minute (95 % interval)':30s}{heads}")
+    rates: dict[str, dict[str, tuple[float, float]]] = {side: {} for side in sides}
     for ms, key in STALL_MS:
         row = f"{f'stalls over {ms:g} ms':30s}"
         for side in sides:
@@ -628,11 +731,19 @@ def against_platform(args: argparse.Namespace) -> None:
         m = minutes[side]
         row += f" {f'{k / m:.1f} [{lo / m:.1f}, {hi / m:.1f}]':>24s}"
     print(row)
+    for side in sides:
+        classes = total[side]["classes"]
+        if side in ("bridge", "no clients"):
+            print(
+                f"{side}: overrun ticks by class: "
+                + (", ".join(f"{c} {n}" for c, n in sorted(classes.items())) or "none")
+            )
+            sources = total[side]["sources"]
+            m = minutes[side]
+            print(f"{side}: where each > 1 ms stall's time went (per minute):")
+            for where, n in sorted(sources.items(), key=lambda kv: -kv[1]):
+                print(f"    {n / m:8.2f}  {where}")
     classes = total["bridge"]["classes"]
-    print(
-        "bridge overrun ticks by class: "
-        + (", ".join(f"{c} {n}" for c, n in sorted(classes.items())) or "none")
-    )
     b_lo = rates["bridge"]["1ms"][0]
     p_hi = rates["probe"]["1ms"][1]
     own = classes.get("own", 0)
@@ -641,6 +752,12 @@ def against_platform(args: argparse.Namespace) -> None:
         f"overlap): {'met' if b_lo <= p_hi else 'NOT met'}; own overruns 0: "
         f"{'met' if own == 0 else f'NOT met ({own})'}"
     )
+    if "hybrid probe" in rates:  # the fair floor for a loop that sleeps (--diagnose)
+        h_hi = rates["hybrid probe"]["1ms"][1]
+        print(
+            "diagnostic: bridge's stalls over 1 ms against the probe that waits as it does: "
+            f"{'overlap' if b_lo <= h_hi else 'above'}"
+        )
 
 
 def _sum_windows(windows: list[dict[str, Any]]) -> dict[str, Any]:
@@ -648,11 +765,12 @@ def _sum_windows(windows: list[dict[str, Any]]) -> dict[str, Any]:
     out["missed"] = sum(w["missed"] for w in windows)
     for _, key in STALL_MS:
         out[key] = sum(w[key] for w in windows)
-    classes: dict[str, int] = defaultdict(int)
-    for w in windows:
-        for c, n in w["classes"].items():
-            classes[c] += n
-    out["classes"] = dict(classes)
+    for field in ("classes", "sources"):
+        counts: dict[str, int] = defaultdict(int)
+        for w in windows:
+            for c, n in w[field].items():
+                counts[c] += n
+        out[field] = dict(counts)
     return out
 
 
@@ -731,6 +849,18 @@ def main() -> None:
     )
     ap.add_argument("--minutes", type=float, default=10.0, help="--against-platform: in all")
     ap.add_argument("--window", type=float, default=10.0, help="--against-platform: seconds")
+    ap.add_argument(
+        "--spin-us",
+        type=float,
+        help="--against-platform: the bridge's and the hybrid probe's wait spins this long "
+        "before each deadline (default: the clock's 500 µs; 1000 or more: never sleeps)",
+    )
+    ap.add_argument(
+        "--diagnose",
+        action="store_true",
+        help="--against-platform: also windows of the bridge without clients and of a probe "
+        "that waits as the bridge does (module docstring)",
+    )
 
     args = ap.parse_args()
     if args.against_platform:
