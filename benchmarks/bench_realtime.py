@@ -602,7 +602,7 @@ def bridge_window(args: argparse.Namespace, tmp: Path, clients: bool = True) -> 
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     cmd = [sys.executable, "-m", "hilbridge.cli", "run", "--out", str(mcap)]
     if args.spin_us is not None:  # the same run, its clock's spin changed (a diagnostic)
-        cmd[1:3] = ["-c", SPIN_WRAPPER % round(args.spin_us * 1e3), "run"]
+        cmd[1:3] = ["-c", SPIN_WRAPPER % round(args.spin_us * 1e3)]
     cmd += ["--endpoints", str(ep_file), "--run-dir", str(tmp / "run")]
     cmd += ["--duration", str(args.window + 2), "--rt-priority", str(args.rt_priority)]
     emu, pin = start_bridge(cmd, env, REPO, ep_file)
