@@ -78,10 +78,10 @@ spin (its thread's CPU time under half the wall time) or woken late from the sle
 clients (what the neighbours on the other processor cost), and a probe that waits as the
 bridge does (``bench_platform.py --ticks-json``: hilbridge's loop, hybrid sleep + spin, empty
 tick). The gap probe never sleeps, so its processor never idles: it is the issue's floor, but
-not a like-for-like one for a loop that sleeps between ticks. ``--spin-us N``: the bridge's
-clock (and the hybrid probe's) spins N µs before each deadline instead of 500 (N ≥ 1000:
-it never sleeps, at the price of a whole core), to test whether the sleep's wake-up is where
-the stalls come from.
+not a like-for-like one for a loop that sleeps between ticks. ``--spin-us N`` adds a column,
+in turn with the others: the bridge whose clock spins N µs before each deadline instead of
+500 (N ≥ 1000: it never sleeps, at the price of a whole core), to test whether the sleep's
+wake-up is where the stalls come from.
 """
 
 from __future__ import annotations
@@ -591,18 +591,21 @@ def stall_sources(overruns: dict[int, dict[str, Any]], devices: list[str]) -> di
     return dict(out)
 
 
-def bridge_window(args: argparse.Namespace, tmp: Path, clients: bool = True) -> dict[str, Any]:
+def bridge_window(
+    args: argparse.Namespace, tmp: Path, clients: bool = True, spin_us: float | None = None
+) -> dict[str, Any]:
     """One window of the full bridge (module docstring): its stalls, max, missed, classes,
     and where each > 1 ms stall's time went (:func:`stall_sources`). ``clients``: with the
-    client on every port (else the bridge alone: the neighbours' share, ``--diagnose``)."""
+    client on every port (else the bridge alone: the neighbours' share, ``--diagnose``);
+    ``spin_us``: its clock's spin before each deadline instead of the default (``--spin-us``)."""
     import re
 
     mcap, ep_file = tmp / "bench.mcap", tmp / "endpoints.json"
     ep_file.unlink(missing_ok=True)
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     cmd = [sys.executable, "-m", "hilbridge.cli", "run", "--out", str(mcap)]
-    if args.spin_us is not None:  # the same run, its clock's spin changed (a diagnostic)
-        cmd[1:3] = ["-c", SPIN_WRAPPER % round(args.spin_us * 1e3)]
+    if spin_us is not None:  # the same run, its clock's spin changed (a diagnostic)
+        cmd[1:3] = ["-c", SPIN_WRAPPER % round(spin_us * 1e3)]
     cmd += ["--endpoints", str(ep_file), "--run-dir", str(tmp / "run")]
     cmd += ["--duration", str(args.window + 2), "--rt-priority", str(args.rt_priority)]
     emu, pin = start_bridge(cmd, env, REPO, ep_file)
@@ -655,8 +658,6 @@ def probe_window(args: argparse.Namespace, wait: str = "spin") -> dict[str, Any]
     as the bridge does, a sleep and a spin; ``--diagnose``)."""
     probe = [sys.executable, str(REPO / "benchmarks" / "bench_platform.py")]
     probe.append("--gaps-json" if wait == "spin" else "--ticks-json")
-    if wait != "spin" and args.spin_us is not None:
-        probe += ["--spin-us", str(args.spin_us)]
     got = subprocess.run(
         [*probe, "--seconds", str(args.window)],
         capture_output=True,
@@ -696,6 +697,10 @@ def against_platform(args: argparse.Namespace) -> None:
     if args.diagnose:
         makers["no clients"] = lambda i: bridge_window(args, tmp / f"n{i}", clients=False)
         makers["hybrid probe"] = lambda i: probe_window(args, "hybrid")
+    if args.spin_us is not None:
+        makers[f"spin {args.spin_us:g} µs"] = lambda i: bridge_window(
+            args, tmp / f"s{i}", spin_us=args.spin_us
+        )
     sides: dict[str, list[dict[str, Any]]] = {side: [] for side in makers}
     for i in range(pairs):
         for side, make in makers.items():
@@ -733,7 +738,7 @@ def against_platform(args: argparse.Namespace) -> None:
     print(row)
     for side in sides:
         classes = total[side]["classes"]
-        if side in ("bridge", "no clients"):
+        if side not in ("probe", "hybrid probe"):
             print(
                 f"{side}: overrun ticks by class: "
                 + (", ".join(f"{c} {n}" for c, n in sorted(classes.items())) or "none")
@@ -852,8 +857,8 @@ def main() -> None:
     ap.add_argument(
         "--spin-us",
         type=float,
-        help="--against-platform: the bridge's and the hybrid probe's wait spins this long "
-        "before each deadline (default: the clock's 500 µs; 1000 or more: never sleeps)",
+        help="--against-platform: also windows of the bridge whose wait spins this long "
+        "before each deadline (the clock's default: 500 µs; 1000 or more: it never sleeps)",
     )
     ap.add_argument(
         "--diagnose",
