@@ -144,8 +144,10 @@ def child(
     others = set(cpus[:-1]) or set(cpus)
     os.sched_setaffinity(0, others)  # the recorder process inherits this
     bridge = tmp / "bridge.toml"
+    # the side's own default bridge: a baseline may not know this checkout's newer keys
+    code = Path(runner.__file__).resolve().parents[1]
     bridge.write_text(
-        (REPO / "profiles" / "bridges" / "default.toml")
+        (code / "profiles" / "bridges" / "default.toml")
         .read_text()
         .replace("udpout:127.0.0.1:14550", f"udpout:127.0.0.1:{_free_udp_port()}")
     )
