@@ -79,14 +79,19 @@ def _fly(
             command = step.command(segment.command_n if segment is not None else cursor.command_n)
             log_command_change(recorder, command_ch, t_ns, index, segment, command, names)
 
-    # the step's two halves called as PhysicsStep.__call__ calls them (one frame less a step)
+    # the step's two halves called as PhysicsStep.__call__ calls them (one frame less a step);
+    # without a scenario's faults its first half is the plant's step alone: called directly
     advance, observe = step.advance, step.observe
+    plant_step = step.plant.step if step.faults is None else None
     wall0 = last_report = time.perf_counter()
     for k in range(n_steps):
         t_ns = k * dt_ns
         if t_ns >= cursor.next_change_ns:
             commands(t_ns)
-        advance(t_ns)
+        if plant_step is not None:
+            plant_step()
+        else:
+            advance(t_ns)
         observe(t_ns)
         if progress is not None and k % 4096 == 0:
             now = time.perf_counter()

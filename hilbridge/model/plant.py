@@ -15,6 +15,7 @@ so that the accelerometer feels what stopped the vehicle.
 from __future__ import annotations
 
 import math
+import struct
 from collections.abc import Sequence
 from typing import Any
 
@@ -87,6 +88,9 @@ class Plant:
         )
         # the last contact impulse as an acceleration, for the next truth's ν̇
         self._kick: tuple[float, ...] | None = None
+        #: (thrust, command, lag factor) whose lag step gave that thrust again, bit for bit
+        self._settled: tuple[object, object, object] = (None, None, None)
+        self._bits = struct.Struct(f"<{n}d").pack
 
     @property
     def t_ns(self) -> int:
@@ -155,9 +159,18 @@ class Plant:
                     dnu[5] * f,
                 )
         self.last_state, self.last_derivative = self.state, deriv
-        thrust = self.thrust
+        thrust, command, a = self.thrust, self.command, lag[1]
         self.last_thrust, self.last_tau, self.last_current = thrust, self.tau, cur
-        self.thrust = fast.thrust_lag(thrust, self.command, lag[1])
+        settled = self._settled
+        if thrust is not settled[0] or command is not settled[1] or a is not settled[2]:
+            lagged = fast.thrust_lag(thrust, command, a)
+            if lagged == thrust and self._bits(*lagged) == self._bits(*thrust):
+                # the lag's fixed point (to the bit: ±0.0 compare equal): the thrust stays
+                # this very tuple until the command or the step changes, and the lag is not
+                # computed again (most steps of a run, a few time constants after a change)
+                self._settled = (thrust, command, a)
+            else:
+                self.thrust = lagged
         self.state, self.tau = nxt, tau_next
         if current.enabled:  # a constant current has no step to take
             current.step(dt_s)

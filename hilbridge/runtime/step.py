@@ -184,6 +184,9 @@ class PhysicsStep:
         if faults is not None and not faults.active:
             faults = None
         channels, sensors = self._sensor_ch, self.sensors
+        if not self.readings:  # no reading needed as an object: all logged as JSON, in order
+            sensors.sample_due(truth, self.readings, write, channels, wall)
+            return []
         out: list[Delivery] = []
         # a Sample unpacked, not read field by field (an ADXL202 reading every step)
         for topic, t, data, name, reading in sensors.sample_due(truth, self.readings):

@@ -166,7 +166,14 @@ class SensorSuite:
             out += zip(slot.extra_topics, slot.extra_schemas, strict=True)
         return out
 
-    def sample_due(self, truth: Truth, readings: frozenset[str] = frozenset()) -> list[Sample]:
+    def sample_due(
+        self,
+        truth: Truth,
+        readings: frozenset[str] = frozenset(),
+        write: Callable[[int, int, bytes, int | None], None] | None = None,
+        channels: dict[str, int] | None = None,
+        wall: int | None = None,
+    ) -> list[Sample]:
         """Every reading due at or before ``truth.t_ns``, sensor by sensor, in deadline order
         within a sensor, as :class:`Sample` records.
 
@@ -175,6 +182,10 @@ class SensorSuite:
         ``reading.to_json()`` after what it does to it, and makes its extra forms
         (:meth:`extras`). Every other sensor gives its JSON (its fast path: no reading object
         where the sensor can skip it), its extra forms as samples of their own.
+
+        With ``write`` (a sink's ``write``) and ``channels`` (topic → channel id), that JSON is
+        written at once, ``write(channels[topic], t_ns, data, wall)``, instead of returned
+        (a batch run's path: no Sample made, no list walked again); only readings come back.
         """
         t = truth.t_ns
         every = t >= self._cold_due_ns  # a cold slot may be due: look at all of them
@@ -193,18 +204,30 @@ class SensorSuite:
                         due += period
                 elif extra is None:
                     sample_json = slot.sample_json
-                    while due <= t:
-                        out.append(new(Sample, (topic, due, sample_json(truth, due), name, None)))
-                        due += period
+                    if write is not None:
+                        channel = channels[topic]  # type: ignore[index]
+                        while due <= t:
+                            write(channel, due, sample_json(truth, due), wall)
+                            due += period
+                    else:
+                        while due <= t:
+                            data = sample_json(truth, due)
+                            out.append(new(Sample, (topic, due, data, name, None)))
+                            due += period
                 else:
                     sample = slot.sensor.sample
                     while due <= t:
                         reading = sample(truth, due)
-                        out.append(new(Sample, (topic, due, reading.to_json(), name, None)))
-                        out += [
-                            new(Sample, (t2, due, r.to_json(), name, None))
-                            for t2, r in zip(slot.extra_topics, extra(reading), strict=True)
+                        forms = [
+                            (topic, reading),
+                            *zip(slot.extra_topics, extra(reading), strict=True),
                         ]
+                        if write is not None:
+                            for t2, r in forms:
+                                write(channels[t2], due, r.to_json(), wall)  # type: ignore[index]
+                        else:
+                            for t2, r in forms:
+                                out.append(new(Sample, (t2, due, r.to_json(), name, None)))
                         due += period
                 slot.due_ns = due
             if due < earliest:
