@@ -31,19 +31,28 @@ gives a channel's own function for that, which numbers its messages too (a Recor
 no lookup per message). Schema and Channel records go
 into the data section (before any chunk that uses them), so a chunk holds only messages.
 
+An ended chunk is compressed, checksummed and written on a background thread (one per writer,
+at most two chunks queued: :class:`_ChunkThread`), off the producer's path (about 1.3 µs of a
+physics step of ``hilbridge sim``); :meth:`McapWriter.flush`, :meth:`McapWriter.finish` and
+every record written between chunks wait for it first, so the file is byte for byte the one
+written inline (``background=False``).
+
 A process killed while writing leaves every record written before the kill intact: the file
-is a valid MCAP prefix that streaming readers read up to the last whole record.
+is a valid MCAP prefix that streaming readers read up to the last whole record (the chunks
+still queued, like the open one, are lost; :meth:`McapWriter.flush` writes them).
 """
 
 from __future__ import annotations
 
+import queue
 import struct
 import sys
 import tempfile
+import threading
 import zlib
 from array import array
 from collections.abc import Callable, Mapping
-from typing import IO, Final
+from typing import IO, Any, Final
 
 import lz4.frame
 import zstandard
@@ -97,6 +106,9 @@ _U32_MASK: Final = 0xFFFFFFFF
 _SPOOL_IN_MEMORY: Final = 64 << 10
 #: block size when the spooled groups are copied into the summary
 _COPY_BLOCK: Final = 256 << 10
+#: ended chunks waiting for the background thread: beyond these, ending one waits (memory
+#: stays at a few chunks however far the producer runs ahead)
+_QUEUED_CHUNKS: Final = 2
 
 if array("Q").itemsize != 8:  # pragma: no cover - every platform CPython supports today
     raise ImportError("hilbridge.log.mcap_writer needs an 8-byte array('Q')")
@@ -175,6 +187,9 @@ class McapWriter:
     :param library: the Header's library string.
     :param spool_dir: directory for the temporary index files (the log's own directory is
         best: ``/tmp`` may be a RAM disk); ``None`` uses the system's temporary directory.
+    :param background: compress, checksum and write ended chunks on a background thread
+        (:class:`_ChunkThread`); the file is byte for byte the same.
+    :param name: what errors call the stream (the Recorder's path).
 
     Times are integer nanoseconds (uint64), ids and sequences range-checked by ``struct``.
     """
@@ -188,6 +203,8 @@ class McapWriter:
         profile: str = "",
         library: str = "hilbridge",
         spool_dir: str | None = None,
+        background: bool = True,
+        name: str = "MCAP stream",
     ) -> None:
         if compression not in COMPRESSIONS:
             raise ValueError(
@@ -197,9 +214,9 @@ class McapWriter:
             raise ValueError(f"chunk_size must be > 0, got {chunk_size}")
         self._stream = stream
         self._chunk_size = chunk_size
-        name, compressor = COMPRESSIONS[compression]
+        record_name, compressor = COMPRESSIONS[compression]
         self._compress = compressor()
-        self._compression_field = _string(name)
+        self._compression_field = _string(record_name)
         self._pos = 0
         self._data_crc = 0
         self._finished = False
@@ -217,6 +234,10 @@ class McapWriter:
         self._chunk_index = _Spool(spool_dir)
         self._attachment_index = _Spool(spool_dir)
         self._metadata_index = _Spool(spool_dir)
+        self._name = name
+        #: started with the first ended chunk (a writer that ends none has no thread)
+        self._thread: _ChunkThread | None = None
+        self._background = background
         self._write_data(MAGIC + _record(_HEADER, _string(profile) + _string(library)))
 
     # -- properties -------------------------------------------------------------------------
@@ -237,6 +258,7 @@ class McapWriter:
     def register_schema(self, name: str, encoding: str, data: bytes) -> int:
         """Write a Schema record; returns its id (1, 2, …)."""
         self._check_open()
+        self._drain()  # the chunks ended before this record go first
         schema_id = len(self._schemas) + 1
         if schema_id > _U16_MAX:
             raise LogError(f"more than {_U16_MAX} schemas")
@@ -255,6 +277,7 @@ class McapWriter:
     ) -> int:
         """Write a Channel record; returns its id (1, 2, …). ``schema_id`` 0 means none."""
         self._check_open()
+        self._drain()  # the chunks ended before this record go first
         if not 0 <= schema_id <= len(self._schemas):
             raise LogError(f"channel {topic!r}: unknown schema id {schema_id}")
         channel_id = len(self._channels) + 1
@@ -346,6 +369,7 @@ class McapWriter:
     def add_metadata(self, name: str, values: Mapping[str, str]) -> None:
         """Write a Metadata record (in the data section, between chunks)."""
         self._check_open()
+        self._drain()  # the chunks ended before this record go first
         record = _record(_METADATA, _string(name) + _string_map(values))
         offset = self._pos
         self._write_data(record)
@@ -365,6 +389,7 @@ class McapWriter:
     ) -> None:
         """Write an Attachment record (with its CRC) and index it in the summary."""
         self._check_open()
+        self._drain()  # the chunks ended before this record go first
         data = bytes(data)
         body = (
             _U64.pack(log_time)
@@ -392,9 +417,11 @@ class McapWriter:
         )
 
     def flush(self) -> None:
-        """End the open chunk (if it holds messages) and flush the stream."""
+        """End the open chunk (if it holds messages), wait until the background thread has
+        written every ended chunk, and flush the stream."""
         self._check_open()
         self._end_chunk()
+        self._drain()
         self._stream.flush()
 
     def finish(self) -> None:
@@ -406,6 +433,7 @@ class McapWriter:
             return
         try:
             self._end_chunk()
+            self._drain()
             self._finished = True
             self._write_raw(_DATA_END_RECORD.pack(_DATA_END, 4, self._data_crc))
             summary = _SummaryWriter(self)
@@ -422,8 +450,12 @@ class McapWriter:
             self.close()
 
     def close(self) -> None:
-        """Release the temporary index files (after :meth:`finish`, or to abandon the file)."""
+        """Stop the background thread (the chunks it holds are written first) and release
+        the temporary index files (after :meth:`finish`, or to abandon the file)."""
         self._finished = True
+        thread, self._thread = self._thread, None
+        if thread is not None:
+            thread.stop()
         for spool in (self._chunk_index, self._attachment_index, self._metadata_index):
             spool.close()
 
@@ -432,6 +464,12 @@ class McapWriter:
     def _check_open(self) -> None:
         if self._finished:
             raise LogError("the MCAP writer is finished")
+
+    def _drain(self) -> None:
+        """Wait until every ended chunk is in the stream (before anything else writes to it);
+        raise what failed on the background thread."""
+        if self._thread is not None:
+            self._thread.drain()
 
     def _write_data(self, data: bytes) -> None:
         self._stream.write(data)
@@ -443,6 +481,9 @@ class McapWriter:
         self._pos += len(data)
 
     def _end_chunk(self) -> None:
+        """End the open chunk: its records and message indexes taken from the buffers (which
+        the appenders keep), its counts and times kept here; compressed and written by
+        :meth:`_write_chunk`, on the background thread if there is one."""
         buf = self._chunk
         if not buf:
             return
@@ -452,15 +493,41 @@ class McapWriter:
         ]
         start = min(min(pairs[0::2]) for _, pairs in used)
         end = max(max(pairs[0::2]) for _, pairs in used)
-        compressed = self._compress(buf)
+        indexes: list[tuple[int, bytes]] = []
+        for cid, pairs in used:
+            if _BIG_ENDIAN:  # pragma: no cover - MCAP is little-endian
+                pairs = array("Q", pairs)
+                pairs.byteswap()
+            indexes.append((cid, pairs.tobytes()))
+            self._message_counts[cid] += len(pairs) >> 1
+        self._message_start = min(self._message_start, start) if self._chunk_count else start
+        self._message_end = max(self._message_end, end)
+        self._chunk_count += 1
+        records = bytes(buf)
+        buf.clear()
+        for _, pairs in used:
+            del pairs[:]
+        if not self._background:
+            self._write_chunk(records, start, end, indexes)
+            return
+        if self._thread is None:
+            self._thread = _ChunkThread(self._write_chunk, self._name)
+        self._thread.put((records, start, end, indexes))
+
+    def _write_chunk(
+        self, records: bytes, start: int, end: int, indexes: list[tuple[int, bytes]]
+    ) -> None:
+        """Compress one chunk and write it, its Message Index records and its Chunk Index
+        (spooled); the only writer of the stream while chunks are queued."""
+        compressed = self._compress(records)
         tail = self._compression_field + _U64.pack(len(compressed))
         head = _CHUNK_HEAD.pack(
             _CHUNK,
             8 + 8 + 8 + 4 + len(tail) + len(compressed),
             start,
             end,
-            len(buf),
-            zlib.crc32(buf),
+            len(records),
+            zlib.crc32(records),
         )
         chunk_start = self._pos
         self._write_data(head + tail)
@@ -471,11 +538,7 @@ class McapWriter:
         index_records: list[bytes] = []
         offsets: list[bytes] = []
         at = index_start
-        for cid, pairs in used:
-            if _BIG_ENDIAN:  # pragma: no cover - MCAP is little-endian
-                pairs = array("Q", pairs)
-                pairs.byteswap()
-            entries = pairs.tobytes()
+        for cid, entries in indexes:
             record = (
                 _MESSAGE_INDEX_HEAD.pack(_MESSAGE_INDEX, 2 + 4 + len(entries), cid, len(entries))
                 + entries
@@ -483,13 +546,8 @@ class McapWriter:
             offsets.append(_CHANNEL_OFFSET.pack(cid, at))
             index_records.append(record)
             at += len(record)
-            self._message_counts[cid] += len(pairs) >> 1
         self._write_data(b"".join(index_records))
         offset_map = b"".join(offsets)
-
-        self._message_start = min(self._message_start, start) if self._chunk_count else start
-        self._message_end = max(self._message_end, end)
-        self._chunk_count += 1
         self._chunk_index.append(
             _record(
                 _CHUNK_INDEX,
@@ -502,12 +560,9 @@ class McapWriter:
                 + _U64.pack(self._pos - index_start)
                 + self._compression_field
                 + _U64.pack(len(compressed))
-                + _U64.pack(len(buf)),
+                + _U64.pack(len(records)),
             )
         )
-        buf.clear()
-        for _, pairs in used:
-            del pairs[:]
 
     def _statistics(self) -> bytes:
         counts = {cid: n for cid, n in self._message_counts.items() if n}
@@ -527,6 +582,59 @@ class McapWriter:
             + _U32.pack(len(count_map))
             + count_map,
         )
+
+
+class _ChunkThread:
+    """Runs a writer's ``_write_chunk`` for each ended chunk, in order, on one daemon thread.
+
+    What it does there mostly runs without the GIL: zstd's and lz4's one-shot compress, CRC-32
+    of a large buffer and the file's write release it (python-zstandard and python-lz4 wrap
+    their C calls in Py_BEGIN_ALLOW_THREADS; CPython's zlib.crc32 does for inputs over 5 KiB),
+    so on a second core the producer keeps running while a chunk is compressed. The queue holds
+    at most :data:`_QUEUED_CHUNKS`; the first failure is kept and raised (naming the stream) by
+    every later :meth:`put` (the next write that ends a chunk) and :meth:`drain` (flush,
+    finish, a record written between chunks); nothing is written after it.
+    """
+
+    def __init__(self, work: Callable[..., None], name: str) -> None:
+        self._work = work
+        self._name = name
+        self._queue: queue.Queue[tuple[Any, ...] | None] = queue.Queue(_QUEUED_CHUNKS)
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._run, name="hilbridge-mcap", daemon=True)
+        self._thread.start()
+
+    def put(self, chunk: tuple[Any, ...]) -> None:
+        self._raise()
+        self._queue.put(chunk)  # waits while the queue is full
+
+    def drain(self) -> None:
+        self._queue.join()
+        self._raise()
+
+    def stop(self) -> None:
+        """Write what is queued, then end the thread (what failed was raised by drain)."""
+        if self._thread.is_alive():
+            self._queue.put(None)
+            self._thread.join()
+
+    def _raise(self) -> None:
+        exc = self._error
+        if exc is not None:
+            raise LogError(f"{self._name}: cannot write a chunk: {exc}") from exc
+
+    def _run(self) -> None:
+        while True:
+            chunk = self._queue.get()
+            try:
+                if chunk is None:
+                    return
+                if self._error is None:
+                    self._work(*chunk)
+            except BaseException as exc:  # kept: the producer raises it
+                self._error = exc
+            finally:
+                self._queue.task_done()
 
 
 class _SummaryWriter:

@@ -93,6 +93,7 @@ class Recorder:
                 compression=compression,
                 library=library,
                 spool_dir=os.path.dirname(os.path.abspath(self._path)),
+                name=self._path,
             )
             self._closed = False
             for name, values in (metadata or {}).items():
@@ -379,7 +380,10 @@ class Recorder:
         except OSError as exc:
             raise RecorderError(f"{self._path}: cannot finish the file: {exc}") from exc
         finally:
-            self._file.close()
+            try:
+                self._file.close()
+            except OSError as exc:  # what the file still buffered (the writer failed first)
+                raise RecorderError(f"{self._path}: cannot close the file: {exc}") from exc
 
     def __enter__(self) -> Self:
         return self

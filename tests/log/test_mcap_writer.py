@@ -68,6 +68,8 @@ def _write(
     n: int = 1500,
     channels: int = 5,
     flush_every: int = 97,
+    background: bool = True,
+    late_records: bool = False,
 ) -> list[tuple[int, int, bytes, int, int]]:
     msgs = _messages(n, channels)
     with path.open("wb") as f:
@@ -77,6 +79,7 @@ def _write(
             compression=compression,
             library="test",
             spool_dir=str(path.parent),
+            background=background,
         )
         sid = w.register_schema("test.S", "jsonschema", b'{"type":"object"}')
         ids = [
@@ -92,6 +95,9 @@ def _write(
             if k == n // 2:
                 w.add_attachment("profile.toml", b"mass_kg = 20.956\n", media_type="text/plain",
                                  log_time=t, create_time=17)  # fmt: skip
+            if late_records and k == n // 3:  # records while ended chunks may be queued
+                w.add_metadata("late", {"k": str(k)})
+                w.add_message(w.register_channel("/late", "json", sid), t, b"{}", t, 1)
         w.finish()
     return msgs
 
@@ -368,3 +374,39 @@ def test_an_empty_file_is_valid(tmp_path: Path) -> None:
         summary = reader.get_summary()
         assert summary is not None and summary.statistics is not None
         assert summary.statistics.message_count == 0
+
+
+@pytest.mark.parametrize("compression", ["zstd", "lz4", "none"])
+def test_the_background_thread_writes_the_same_bytes(tmp_path: Path, compression: str) -> None:
+    # chunks ended by size (2 KiB) and by flush, records between them (metadata, an
+    # attachment, a channel registered late): compressed, checksummed and written on the
+    # background thread or inline, the file is the same to the byte
+    files = {}
+    for background in (True, False):
+        path = tmp_path / f"{background}.mcap"
+        _write(path, compression=compression, background=background, late_records=True)
+        files[background] = path.read_bytes()
+    assert files[True] == files[False]
+    assert sum(isinstance(r, Chunk) for _, r in _records(files[True])) > 50
+
+
+def test_a_chunk_that_fails_on_the_background_thread_is_raised_naming_the_file(
+    tmp_path: Path,
+) -> None:
+    # a real failing write: a FIFO whose reader has gone (EPIPE on the thread's write)
+    from hilbridge.log.recorder import Recorder
+
+    path = tmp_path / "gone.mcap"
+    os.mkfifo(path)
+    reader = os.open(path, os.O_RDONLY | os.O_NONBLOCK)  # so that opening it to write works
+    rec = Recorder(path, chunk_size=4096)
+    ch = rec.channel("/t", "hilbridge.TruthState")
+    os.close(reader)
+    with pytest.raises(LogError, match=f"{path}: cannot write a chunk: .*Broken pipe"):
+        for i in range(100_000):  # a chunk every ~200 messages: the failure surfaces at one
+            rec.write(ch, i, b'{"i":%d}' % i)
+    with pytest.raises(LogError, match=str(path)):
+        rec.flush()
+    with pytest.raises(LogError, match=str(path)):
+        rec.close()
+    assert rec.closed
