@@ -14,9 +14,9 @@ so that the accelerometer feels what stopped the vehicle.
 
 from __future__ import annotations
 
-import math
 import struct
 from collections.abc import Sequence
+from math import isfinite
 from typing import Any
 
 from hilbridge.errors import ModelError
@@ -42,6 +42,7 @@ class Plant:
         self.dt_ns = dt_ns
         self.dt_s = dt_ns / NS_PER_S
         self.fast = FastModel(vehicle)
+        self._raw_step = self.fast.raw_step
         self.names = vehicle.thrusters.names
         n = len(self.names)
         self._lag = self.fast.lag_factors(self.dt_s)
@@ -136,11 +137,11 @@ class Plant:
             if known[0] is self.state and known[1] is self.tau and known[2] == cur:
                 k1 = known[3]
             self._derivative_now = None
-        fast = self.fast
-        nxt, deriv, tau_next = fast.raw_step(
-            self.state, self.tau, self._tau_cmd, cur, dt_s, lag[0], lag[1], k1
+        state, tau = self.state, self.tau
+        nxt, deriv, tau_next = self._raw_step(
+            state, tau, self._tau_cmd, cur, dt_s, lag[0], lag[1], k1
         )
-        if not math.isfinite(sum(nxt)):
+        if not isfinite(sum(nxt)):
             raise ModelError(f"the state diverged at t = {self.t_ns / NS_PER_S:.3f} s")
         if self._kick is not None:
             deriv = _kicked(deriv, self._kick)
@@ -158,12 +159,12 @@ class Plant:
                     dnu[4] * f,
                     dnu[5] * f,
                 )
-        self.last_state, self.last_derivative = self.state, deriv
+        self.last_state, self.last_derivative = state, deriv
         thrust, command, a = self.thrust, self.command, lag[1]
-        self.last_thrust, self.last_tau, self.last_current = thrust, self.tau, cur
+        self.last_thrust, self.last_tau, self.last_current = thrust, tau, cur
         settled = self._settled
         if thrust is not settled[0] or command is not settled[1] or a is not settled[2]:
-            lagged = fast.thrust_lag(thrust, command, a)
+            lagged = self.fast.thrust_lag(thrust, command, a)
             if lagged == thrust and self._bits(*lagged) == self._bits(*thrust):
                 # the lag's fixed point (to the bit: ±0.0 compare equal): the thrust stays
                 # this very tuple until the command or the step changes, and the lag is not

@@ -79,6 +79,7 @@ class PhysicsStep:
         self.deliver_to(deliver)
         # the truth's and the pose's JSON formatted by the recorder process, if it can
         self._write_fmt = writer(recorder, "write_format")
+        self._write = recorder.write
         self._truth_ch = recorder.channel(STATE_TOPIC, STATE_SCHEMA_NAME)
         self._truth_fmt = truth_format(len(plant.names))
         self._sensor_ch = {
@@ -175,7 +176,13 @@ class PhysicsStep:
             q = quaternion_from_euler(s[3], s[4], s[5])
             pose = (sec, nsec, s[0], s[1], s[2], *q)
             self._write_fmt(self._pose_ch, t_ns, self._pose_fmt, pose, wall)
-        if self.sensors.next_due_ns > t_ns:
+        sensors = self.sensors
+        if sensors.next_due_ns > t_ns:
+            return []
+        if not self.readings:  # _sample's first case, without its call (every step of a sim)
+            sensors.sample_due(
+                plant.last_truth(), self.readings, self._write, self._sensor_ch, wall
+            )
             return []
         return self._sample(plant.last_truth(), wall)
 

@@ -43,7 +43,7 @@ _FORMAT = (
     '{"t":%.9f,"duty_x":%.9g,"duty_y":%.9g,"t2":%.9g,"t1_counts_x":%d,"t1_counts_y":%d,'
     '"t2_counts":%d,"accel":[%.9g,%.9g],"specific_force":[%.9g,%.9g]}'
 )
-sin, cos = math.sin, math.cos
+sin, cos, copysign = math.sin, math.cos, math.copysign
 #: decoded-acceleration texts kept per axis (a counter's noise gives a few hundred pairs)
 _TEXTS_KEPT = 4096
 
@@ -143,6 +143,8 @@ class Adxl202(Sensor[Adxl202Reading]):
         self._level = self._ax[0] == 1.0 == self._ay[1] and not any(
             (*self._ax[1:], self._ay[0], self._ay[2])
         )
+        #: the sign of R_bs's (x, y) entry (a level mount's ±0): 0·f0 is +0 iff f0 has it
+        self._uy0_up = math.copysign(1.0, self._ay[0]) > 0.0
         #: (T1 counts, T2 counts) → the decoded acceleration's text, per axis
         self._texts: tuple[dict[tuple[int, int], str], dict[tuple[int, int], str]] = ({}, {})
 
@@ -201,15 +203,25 @@ class Adxl202(Sensor[Adxl202Reading]):
         eta = truth.eta
         phi, theta = eta[3], eta[4]
         cx, cy, cz = q * z - rr * y, rr * x - p * z, p * y - q * x
-        sth, cth = sin(theta), cos(theta)
-        gy, gz = g * cth * sin(phi), g * cth * cos(phi)
+        # sin(±0) = ±0 and cos(±0) = 1 exactly (C99 Annex F), and x·1 = x: a level attitude
+        # (a run in the vertical plane of surge, the paper's) skips the calls, same floats
+        if theta:
+            sth, cth = sin(theta), cos(theta)
+        else:
+            sth, cth = theta, 1.0
+        if phi:
+            gy, gz = g * cth * sin(phi), g * cth * cos(phi)
+        else:
+            gy, gz = g * cth * phi, g * cth
         f0 = du + q * w - rr * v + dq * z - dr * y + q * cz - rr * cy + g * sth
         f1 = dv + rr * u - p * w + dr * x - dp * z + rr * cx - p * cz - gy
-        if self._level and f0 and f1:
-            # R_bs's columns (1, 0, 0) and (0, 1, 0): f·x = 1·f0 + 0·f1 + 0·f2 is f0 to the
-            # bit when f0 is not zero (x + ±0 = x), f2 finite (the plant's truth is: it stops
-            # at a diverged state); so is f·y = f1, and f2 is not needed
-            fx, fy = f0, f1
+        if self._level and f0 and (f1 or copysign(1.0, f1) > 0.0 or (f0 > 0.0) is self._uy0_up):
+            # R_bs's columns (1, 0, 0) and (0, 1, 0), their zeros signed: f·x = 1·f0 + 0·f1 +
+            # 0·f2 is f0 to the bit when f0 is not zero (x + ±0 = x), f2 finite (the plant's
+            # truth is: it stops at a diverged state); so is f·y = f1 when f1 is not zero, and
+            # when it is, f·y = (0·f0 + f1) + 0·f2 is +0 unless both terms in brackets are -0
+            # (a sum of signed zeros is -0 only if all are): f2 is not needed
+            fx, fy = f0, f1 if f1 else 0.0
         else:
             f2 = dw + p * v - q * u + dp * y - dq * x + p * cy - q * cx - gz
             ux0, ux1, ux2, uy0, uy1, uy2 = self._axes

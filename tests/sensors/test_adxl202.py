@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 import struct
 from dataclasses import replace
@@ -238,3 +239,30 @@ def test_the_message_is_the_readings_and_the_specific_force_the_mountings(
         assert [struct.pack("<d", c) for c in reading.specific_force] == [
             struct.pack("<d", c) for c in expected
         ]
+
+
+@pytest.mark.parametrize("orientation", [(0.0, 0.0, 0.0), (-0.0, -0.0, -0.0)])
+def test_a_run_in_the_plane_of_surge_reads_the_projection_signed_zeros_included(
+    vehicle: Vehicle, orientation: tuple[float, float, float]
+) -> None:
+    """No sway, roll or yaw (the paper's experiment): the lateral specific force is a signed
+    zero that sample_json's level shortcuts (no trigonometry of a zero angle, no f·z when
+    f·y is zero) must give to the bit, as mounting.specific_force projected does: every sign
+    of every zero of y, z, roll, pitch, yaw, v, w, p, r, v̇, ṗ, ṙ, with u and u̇ of each sign
+    (u̇ zero too)."""
+    profile = replace(shipped(vehicle), orientation_deg=orientation)
+    fast, slow = (Adxl202(profile, SITE, stream(5, "sensor.adxl202")) for _ in range(2))
+    ux, uy = fast._ax, fast._ay
+    k = 0
+    for z in itertools.product((0.0, -0.0), repeat=12):
+        for u, du in itertools.product((0.5, -0.5), (0.3, -0.3, 0.0, -0.0)):
+            eta = (1.0, z[0], z[1], z[2], z[3], z[4])
+            nu = (u, z[5], z[6], z[7], 0.0, z[8])
+            nu_dot = (du, z[9], 0.0, z[10], 0.0, z[11])
+            tr = Truth(k * PERIOD_NS, eta, nu, nu_dot, (0.0,) * 6, (0.0,) * 6, (0.0, 0.0, 0.0))
+            reading = slow.sample(tr, k * PERIOD_NS)
+            assert fast.sample_json(tr, k * PERIOD_NS) == reading.to_json()
+            f = specific_force(tr, profile.position_m, SITE.gravity_m_s2)
+            expected = tuple(a[0] * f[0] + a[1] * f[1] + a[2] * f[2] for a in (ux, uy))
+            assert struct.pack("<2d", *reading.specific_force) == struct.pack("<2d", *expected)
+            k += 1
