@@ -135,6 +135,8 @@ class SensorSuite:
         # of the others: a call before it looks at the hot few only (at every physics step the
         # ADXL202, not the seven sensors at tens of Hz). None hot, and the first call looks.
         self._hot: list[_Slot] = []
+        #: no hot slot has extra forms (the batch path's shortcut in sample_due applies)
+        self._hot_json = False
         self._cold_due_ns = start_ns
 
     @classmethod
@@ -188,7 +190,24 @@ class SensorSuite:
         (a batch run's path: no Sample made, no list walked again); only readings come back.
         """
         t = truth.t_ns
-        every = t >= self._cold_due_ns  # a cold slot may be due: look at all of them
+        cold_due = self._cold_due_ns
+        if t < cold_due and self._hot_json and write is not None and not readings:
+            # a batch run's usual step: only the hot slots (the ADXL202) can be due, as JSON
+            earliest = cold_due
+            for slot in self._hot:
+                due = slot.due_ns
+                if due <= t:
+                    period, sample_json = slot.period_ns, slot.sample_json
+                    channel = channels[slot.topic]  # type: ignore[index]
+                    while due <= t:
+                        write(channel, due, sample_json(truth, due), wall)
+                        due += period
+                    slot.due_ns = due
+                if due < earliest:
+                    earliest = due
+            self.next_due_ns = earliest
+            return []
+        every = t >= cold_due  # a cold slot may be due: look at all of them
         out: list[Sample] = []
         new = _new
         earliest = NEVER_NS
@@ -234,6 +253,7 @@ class SensorSuite:
                 earliest = due
         if every:  # hot: the slots due first from now; the others wait until the earliest
             self._hot = [slot for slot in self._slots if slot.due_ns == earliest]
+            self._hot_json = all(slot.extra_readings is None for slot in self._hot)
             cold = [slot.due_ns for slot in self._slots if slot.due_ns != earliest]
             self._cold_due_ns = min(cold, default=NEVER_NS)
         elif self._cold_due_ns < earliest:
