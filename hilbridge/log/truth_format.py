@@ -78,31 +78,43 @@ class TailMemo:
     next: the truth's thrust, τ and current, constant while a command holds (the thrust reaches
     its command to the last bit a few time constants after a step) and a third of its numbers.
 
-    The format is cut before ``cut`` (after the first ``n_head`` values); the tail's text is
-    kept with its values packed as doubles, so that only bit-equal values reuse it (0.0 and
-    -0.0 compare equal but print differently). The result is ``fmt % values`` exactly.
+    The format is cut before ``cut`` (after the first ``n_head`` values). A tail that differs
+    from the last one (the usual case while the thrust still lags its command: most steps of a
+    stepped mission) is seen by one tuple comparison and the whole format is used, nothing
+    kept; a tail equal to the last one is packed as doubles, so that only bit-equal values
+    reuse its text (0.0 and -0.0 compare equal but print differently). The result is
+    ``fmt % values`` exactly.
     """
 
-    __slots__ = ("_head", "_key", "_n", "_pack", "_tail", "_text")
+    __slots__ = ("_fmt", "_head", "_key", "_last", "_n", "_pack", "_tail", "_text")
 
     def __init__(self, fmt: str, n_head: int, cut: str) -> None:
         at = fmt.index(cut)
-        self._head, self._tail, self._n = fmt[:at], fmt[at:], n_head
+        self._fmt, self._head, self._tail, self._n = fmt, fmt[:at], fmt[at:], n_head
         self._pack = struct.Struct(f"<{self._tail.count('%')}d").pack
-        self._key = b""
-        self._text = ""
+        #: the last tail, its bits (None until a repeat needed them) and its text (None: not
+        #: made yet)
+        self._last: tuple[Any, ...] = ()
+        self._key: bytes | None = None
+        self._text: str | None = None
 
     def format(self, values: tuple[Any, ...]) -> str:
         n = self._n
         tail = values[n:]
-        try:
-            key = self._pack(*tail)
-        except struct.error:  # not numbers: the plain format says what is wrong
-            return (self._head + self._tail) % values
-        if key != self._key:
-            self._text = self._tail % tail
-            self._key = key
-        return self._head % values[:n] + self._text
+        if tail == self._last:
+            try:
+                key = self._pack(*tail)
+                if self._key is None:
+                    self._key = self._pack(*self._last)
+            except struct.error:  # not numbers: the plain format says what is wrong
+                return self._fmt % values
+            if key == self._key:
+                text = self._text
+                if text is None:
+                    text = self._text = self._tail % tail
+                return self._head % values[:n] + text
+        self._last, self._key, self._text = tail, None, None
+        return self._fmt % values
 
 
 #: a format's faster formatter, ``f(values) == fmt % values`` (the writers of formatted
