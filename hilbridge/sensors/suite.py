@@ -135,6 +135,8 @@ class SensorSuite:
         # of the others: a call before it looks at the hot few only (at every physics step the
         # ADXL202, not the seven sensors at tens of Hz). None hot, and the first call looks.
         self._hot: list[_Slot] = []
+        #: no hot slot has extra forms (the batch path's shortcut in sample_due applies)
+        self._hot_json = False
         self._cold_due_ns = start_ns
 
     @classmethod
@@ -166,7 +168,14 @@ class SensorSuite:
             out += zip(slot.extra_topics, slot.extra_schemas, strict=True)
         return out
 
-    def sample_due(self, truth: Truth, readings: frozenset[str] = frozenset()) -> list[Sample]:
+    def sample_due(
+        self,
+        truth: Truth,
+        readings: frozenset[str] = frozenset(),
+        write: Callable[[int, int, bytes, int | None], None] | None = None,
+        channels: dict[str, int] | None = None,
+        wall: int | None = None,
+    ) -> list[Sample]:
         """Every reading due at or before ``truth.t_ns``, sensor by sensor, in deadline order
         within a sensor, as :class:`Sample` records.
 
@@ -175,9 +184,30 @@ class SensorSuite:
         ``reading.to_json()`` after what it does to it, and makes its extra forms
         (:meth:`extras`). Every other sensor gives its JSON (its fast path: no reading object
         where the sensor can skip it), its extra forms as samples of their own.
+
+        With ``write`` (a sink's ``write``) and ``channels`` (topic → channel id), that JSON is
+        written at once, ``write(channels[topic], t_ns, data, wall)``, instead of returned
+        (a batch run's path: no Sample made, no list walked again); only readings come back.
         """
         t = truth.t_ns
-        every = t >= self._cold_due_ns  # a cold slot may be due: look at all of them
+        cold_due = self._cold_due_ns
+        if t < cold_due and self._hot_json and write is not None and not readings:
+            # a batch run's usual step: only the hot slots (the ADXL202) can be due, as JSON
+            earliest = cold_due
+            for slot in self._hot:
+                due = slot.due_ns
+                if due <= t:
+                    period, sample_json = slot.period_ns, slot.sample_json
+                    channel = channels[slot.topic]  # type: ignore[index]
+                    while due <= t:
+                        write(channel, due, sample_json(truth, due), wall)
+                        due += period
+                    slot.due_ns = due
+                if due < earliest:
+                    earliest = due
+            self.next_due_ns = earliest
+            return []
+        every = t >= cold_due  # a cold slot may be due: look at all of them
         out: list[Sample] = []
         new = _new
         earliest = NEVER_NS
@@ -193,24 +223,37 @@ class SensorSuite:
                         due += period
                 elif extra is None:
                     sample_json = slot.sample_json
-                    while due <= t:
-                        out.append(new(Sample, (topic, due, sample_json(truth, due), name, None)))
-                        due += period
+                    if write is not None:
+                        channel = channels[topic]  # type: ignore[index]
+                        while due <= t:
+                            write(channel, due, sample_json(truth, due), wall)
+                            due += period
+                    else:
+                        while due <= t:
+                            data = sample_json(truth, due)
+                            out.append(new(Sample, (topic, due, data, name, None)))
+                            due += period
                 else:
                     sample = slot.sensor.sample
                     while due <= t:
                         reading = sample(truth, due)
-                        out.append(new(Sample, (topic, due, reading.to_json(), name, None)))
-                        out += [
-                            new(Sample, (t2, due, r.to_json(), name, None))
-                            for t2, r in zip(slot.extra_topics, extra(reading), strict=True)
+                        forms = [
+                            (topic, reading),
+                            *zip(slot.extra_topics, extra(reading), strict=True),
                         ]
+                        if write is not None:
+                            for t2, r in forms:
+                                write(channels[t2], due, r.to_json(), wall)  # type: ignore[index]
+                        else:
+                            for t2, r in forms:
+                                out.append(new(Sample, (t2, due, r.to_json(), name, None)))
                         due += period
                 slot.due_ns = due
             if due < earliest:
                 earliest = due
         if every:  # hot: the slots due first from now; the others wait until the earliest
             self._hot = [slot for slot in self._slots if slot.due_ns == earliest]
+            self._hot_json = all(slot.extra_readings is None for slot in self._hot)
             cold = [slot.due_ns for slot in self._slots if slot.due_ns != earliest]
             self._cold_due_ns = min(cold, default=NEVER_NS)
         elif self._cold_due_ns < earliest:
