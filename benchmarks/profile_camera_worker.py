@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import io
+import json
 import os
 import pstats
 import subprocess
@@ -25,6 +26,7 @@ import tempfile
 import textwrap
 import time
 from pathlib import Path
+from typing import Any
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
@@ -161,6 +163,10 @@ def main() -> None:
             k += 1
         after, wall = thread_cpu(proc.pid), time.monotonic() - t0
         proc.stdin.close()
+        closed: dict[str, Any] = {}
+        for line in proc.stdout:  # status lines, then the closing counters
+            doc = json.loads(line)
+            closed = doc.get("closed", closed)
         proc.wait(30)
         for c in clients:
             c.kill()
@@ -174,6 +180,12 @@ def main() -> None:
             f"of a core (main thread {100 * main_thread / wall:.1f} %, other threads "
             f"{100 * (total - main_thread) / wall:.1f} %), {1e3 * total / max(k, 1):.2f} ms "
             "per frame"
+        )
+        parts = closed.get("streams", {}).get(args.stream, {}).get("parts", 0)
+        print(
+            f"  rendered {closed.get('rendered', 0)} of {closed.get('frames', 0)} frames, "
+            f"{parts} parts sent on /{args.stream}.mjpg, {closed.get('logged_frames', 0)} "
+            f"logged, render+encode p50 {closed.get('render_ms_p50', 0.0):.2f} ms"
         )
         if args.cprofile:
             buf = io.StringIO()

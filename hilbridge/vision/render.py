@@ -1,20 +1,24 @@
 """Render what each eye of the stereo rig sees of the water's boundaries. Pure: no I/O.
 
-**Geometry** (numpy, vectorised over the pixels). A pixel (u, v) of an eye looks along
-d = R_wo·m with m = K⁻¹[u, v, 1]ᵀ = (x, y, 1) its normalised coordinates, from the optical
-centre o. A boundary plane n·p + d₀ = 0 (n into the water, s = n·o + d₀ > 0 the eye's distance
-to it) is met at the depth (optical z) Z = −s / (n·d); so its inverse depth 1/Z = −(R_woᵀn)·m / s
-is an affine function of (x, y). The water is convex (:mod:`hilbridge.model.boundaries`), so
-the plane a pixel sees is the one of largest positive inverse depth: one (N, 3) × (3, planes)
-product and an argmax per eye. The hit point p = o + Z·R_wo·m then gives the plane's texture
-coordinates, the range r = Z·|m| and the depth of the point lit. An eye out of the water
-(through the surface, or a wall's thickness) is taken as 1 mm inside it: the boundary fills
-the half of the image that faces it.
+**Geometry** (numpy and OpenCV, vectorised over the pixels). A pixel (u, v) of an eye looks
+along d = R_wo·m with m = K⁻¹[u, v, 1]ᵀ = (x, y, 1) its normalised coordinates, from the
+optical centre o. A boundary plane n·p + d₀ = 0 (n into the water, s = n·o + d₀ > 0 the eye's
+distance to it) is met at the depth (optical z) Z = −s / (n·d); so its inverse depth
+w = 1/Z = −(R_woᵀn)·m / s is an affine function of (x, y). The water is convex
+(:mod:`hilbridge.model.boundaries`), so the plane a pixel sees is the one of largest positive
+inverse depth: one affine image per plane that a corner of the image sees, and a running
+maximum. The hit point p = o + Z·R_wo·m gives the plane's texture coordinates (texels)
+c = b + Z·(e·R_wo·m)/τ for its axis e and the eye's offset b along it; c·w is affine too, so
+the running maximum carries each coordinate's numerator along (a masked copy), and one product
+with Z gives the coordinates. Likewise the depth of the point lit, z = o_z + Z·(R_wo·m)_z, and
+the range r = Z·|m|. An eye out of the water (through the surface, or a wall's thickness) is
+taken as 1 mm inside it: the boundary fills the half of the image that faces it.
 
 **Texture** from :mod:`hilbridge.vision.texture`, read with ``cv2.remap`` (bilinear) from
 the two pyramid levels nearest the pixel's footprint on the plane,
-r / (f·cos i) = |m|² / (f·(1/Z)²·s) with i the angle of incidence (trilinear mipmapping,
-Williams 1983).
+r / (f·cos i) = |m|² / (f·w²·s) with i the angle of incidence (trilinear mipmapping,
+Williams 1983); the atlas's layout makes the second level's coordinates the first's halved
+plus a constant (:class:`~hilbridge.vision.texture.TextureAtlas`).
 
 **Light** (per channel k = red, green, blue; :class:`~hilbridge.profiles.environment.Optics`):
 L_k = ρ_k·tex·e^(−K_k·z)·e^(−c_k·r) + B_k·e^(−K_k·z_cam)·(1 − e^(−c_k·r)), with ρ the
@@ -23,17 +27,23 @@ surface's colour (:data:`ALBEDO`); the surface seen from below is bright sky lig
 Then vignetting, V = (1 − a) + a·cos⁴θ (θ the pixel's angle off the axis, cos θ = 1/|m|: the
 cos⁴ law of natural vignetting, e.g. Ray, *Applied Photographic Optics*, 2002; a share
 a = ``vignetting`` of it), exposure (DN = 255·exposure·V·L), read noise N(0, σ²) per pixel,
-rounding and clipping to 0…255.
+rounding to the nearest and clipping to 0…255 (``cv2.add`` into 8 bits).
 
-**Noise** for frame ``seq`` of eye e comes from ``SeedSequence(seed, spawn_key=(crc32(
-"sensor.stereo_camera"), seq, e))``: a frame's pixels depend only on the seed, the pose and
-its sequence number, never on which frames before it were rendered or dropped.
+**Noise** for frame ``seq`` of eye e is a view of a seeded bank of noise images at an offset
+drawn from ``SeedSequence(seed, spawn_key=(crc32("sensor.stereo_camera"), seq, e))``
+(:mod:`hilbridge.vision.noise`, which says what repeats): a frame's pixels depend only on the
+seed, the pose and its sequence number, never on which frames before it were rendered or
+dropped.
+
+**Cost.** Everything that does not depend on the pose is made once (the rays, the vignetting
+and exposure gain, the footprint's pixel term, the noise, the per-level tables); every work
+array is preallocated and float32 (uint8 for plane and level indices), and each pass over the
+image is one OpenCV or numpy call into an existing array (``benchmarks/bench_camera.py``).
 """
 
 from __future__ import annotations
 
 import math
-import zlib
 from typing import Final, cast
 
 import cv2
@@ -44,10 +54,13 @@ from hilbridge.model.boundaries import Boundaries
 from hilbridge.profiles.environment import Optics
 from hilbridge.profiles.sensors import StereoCameraProfile
 from hilbridge.vision.camera import EYES, StereoRig
-from hilbridge.vision.texture import LEVELS, TEXEL_M, TextureAtlas
+from hilbridge.vision.noise import NOISE_STREAM, NoiseBank
+from hilbridge.vision.texture import COLUMN_STRIDE, LEVELS, ROW_STRIDE, TEXEL_M, TextureAtlas
 
 F32 = NDArray[np.float32]
 U8 = NDArray[np.uint8]
+
+__all__ = ["ALBEDO", "LUMA", "NOISE_STREAM", "Renderer"]
 
 #: BT.601 luma weights of R, G, B
 LUMA: Final = (0.299, 0.587, 0.114)
@@ -62,37 +75,27 @@ ALBEDO: Final = {
 MIN_CLEARANCE_M: Final = 1e-3
 #: inverse depth floor (1/m): a ray along a plane of open water ends 10 km away
 MIN_INVERSE_DEPTH: Final = 1e-4
-NOISE_STREAM: Final = "sensor.stereo_camera"
-
-# rows of the per-plane tables (cv2.LUT: plane index → value): u coefficients (a, b, c, base),
-# v likewise, ln s, the plane's first atlas row (j·P + ½ before scaling, 2j + ½ after), the
-# row step to the next level (j + ¼), its colour ρ (R, G, B)
-_U, _V, _LOG_DIST, _ROW_SCALED, _ROW, _ROW_UP, _ALBEDO = 0, 4, 8, 9, 10, 11, 12
-_Q = 15
-_PER_FRAME = (*range(_U, _U + 4), *range(_V, _V + 4), _LOG_DIST)
-_PER_PLANE = (_ROW_SCALED, _ROW, _ROW_UP, _ALBEDO, _ALBEDO + 1, _ALBEDO + 2)
-# rows of the level tables (level index L → value): 2^−L, level L's first column + ½, and
-# level L + 1's first column + ½ minus half of level L's
-_SCALE, _COLUMN, _COLUMN_UP = 0, 1, 2
+#: a pixel's plane j and pyramid level L share one uint8 index, j·8 + L (cv2.LUT's tables)
+_LEVEL_BITS: Final = 3
+MAX_PLANES: Final = 256 >> _LEVEL_BITS
+#: cells (across, down) of the grid that culls the planes hidden behind others
+_CULL_GRID: Final = (8, 6)
+# rows of the tables read per pixel with cv2.LUT (index j·8 + L → value): per frame, −log2 of
+# plane j's distance and its light ρ_k·e^(−K_k·o_z) (times luma_k for a mono camera); fixed,
+# the level's scale 2^−L and the read's x and y offsets (TextureAtlas)
+_LOG_DIST, _LIGHT, _SCALE, _X0, _Y0 = 0, 1, 4, 5, 6
+_ROWS: Final = 7
 _INV_LN2: Final = 1.0 / math.log(2.0)
 _BUFFERS = (
     "w", "tmp", "depth", "cu", "cv", "z", "range", "att", "lit", "direct", "veil",
-    "lod", "frac", "scale", "lvl", "mx", "my",
+    "lod", "frac", "scale", "mx", "my", "lower", "upper",
 )  # fmt: skip
 
 
-def noise_rng(seed: int, seq: int, eye: int) -> np.random.Generator:
-    """The read-noise stream of frame ``seq`` of eye ``eye`` (0 left, 1 right)."""
-    key = zlib.crc32(NOISE_STREAM.encode())
-    return np.random.Generator(
-        np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(key, seq, eye)))
-    )
-
-
 class Renderer:
-    """Renders the rig's two eyes (module docstring). Build once (it lays out the pixel rays
-    and its work arrays), then :meth:`render_pair` per frame. Not thread-safe: one renderer
-    per thread."""
+    """Renders the rig's two eyes (module docstring). Build once (it lays out the pixel rays,
+    its tables, its noise and its work arrays), then :meth:`render_pair` per frame. Not
+    thread-safe: one renderer per thread."""
 
     def __init__(
         self,
@@ -111,203 +114,212 @@ class Renderer:
         self.color = self.profile.color == "rgb"
         self._f = float(k.fx)
         u, v = np.meshgrid(np.arange(k.width), np.arange(k.height))
-        self._x = ((u - k.cx) / k.fx).astype(np.float32)
-        self._y = ((v - k.cy) / k.fy).astype(np.float32)
-        self._norm2 = (self._x * self._x + self._y * self._y + 1.0).astype(np.float32)
-        self._norm = np.sqrt(self._norm2)
-        # image corners: the inverse depth is affine, so a plane is seen iff a corner sees it
-        xs = np.array([-k.cx / k.fx, (k.width - 1 - k.cx) / k.fx])
-        ys = np.array([-k.cy / k.fy, (k.height - 1 - k.cy) / k.fy])
-        self._corners = np.array([[a, b, 1.0] for a in xs for b in ys])
+        x, y = (u - k.cx) / k.fx, (v - k.cy) / k.fy
+        self._x, self._y = x.astype(np.float32), y.astype(np.float32)
+        norm2 = x * x + y * y + 1.0
+        self._norm = np.sqrt(norm2).astype(np.float32)
+        # a coarse grid over the image from corner pixel to corner pixel, for culling
+        gx = np.linspace(-k.cx / k.fx, (k.width - 1 - k.cx) / k.fx, _CULL_GRID[0] + 1)
+        gy = np.linspace(-k.cy / k.fy, (k.height - 1 - k.cy) / k.fy, _CULL_GRID[1] + 1)
+        nodes = np.stack(np.meshgrid(gx, gy, indexing="ij"), axis=-1).reshape(-1, 2)
+        self._grid = np.column_stack((nodes, np.ones(len(nodes))))  # (nodes, 3): (x, y, 1)
         a = self.profile.vignetting
-        vignette = (1.0 - a) + a / (self._norm2 * self._norm2)
+        vignette = (1.0 - a) + a / (norm2 * norm2)
         self._gain = (255.0 * self.profile.exposure * vignette).astype(np.float32)
+        if self.color:
+            self._gain3 = np.repeat(self._gain[..., None], 3, axis=2)
         planes = [f.plane for f in atlas.frames]
         if [p.name for p in planes] != [p.name for p in boundaries.planes]:
             raise ValueError("the texture atlas was built for other boundaries")
-        if len(planes) > 255:
-            raise ValueError(f"at most 255 boundary planes, got {len(planes)}")
+        if len(planes) > MAX_PLANES:
+            raise ValueError(f"at most {MAX_PLANES} boundary planes, got {len(planes)}")
         self._normals = np.array([p.normal for p in planes])
         self._offsets = np.array([p.offset for p in planes])
         self._origins = np.array([f.origin for f in atlas.frames])
         self._eu = np.array([f.e_u for f in atlas.frames])
         self._ev = np.array([f.e_v for f in atlas.frames])
-        albedo = np.array([ALBEDO[f.kind] for f in atlas.frames])
+        self._albedo = np.array([ALBEDO[f.kind] for f in atlas.frames])
         self._c = [float(c) for c in optics.attenuation_per_m]
         self._kd = [float(c) for c in optics.diffuse_attenuation_per_m]
         self._veil = [float(c) for c in optics.veiling_light]
-        # per-plane tables read per pixel with cv2.LUT (plane index → value)
-        self._tables = np.zeros((_Q, 256), dtype=np.float32)
+        self._period = float(atlas.period_texels)
+        # the tables (index j·8 + L); the per-frame rows are written at j·8 (plane lookups)
         n = len(planes)
-        period = atlas.period_texels
-        index = np.arange(n, dtype=float)
-        self._tables[_ROW_SCALED, :n] = index * period + 0.5
-        self._tables[_ROW, :n] = 2.0 * index + 0.5
-        self._tables[_ROW_UP, :n] = index + 0.25
-        self._tables[_ALBEDO : _ALBEDO + 3, :n] = albedo.T
-        self._level_tables = np.zeros((3, 256), dtype=np.float32)
-        for level in range(LEVELS - 1):
-            column, column_up = atlas.column_offsets[level], atlas.column_offsets[level + 1]
-            self._level_tables[_SCALE, level] = 2.0**-level
-            self._level_tables[_COLUMN, level] = column + 0.5
-            self._level_tables[_COLUMN_UP, level] = column_up + 0.5 - (column + 0.5) / 2.0
-        self._lod_base = (np.log2(self._norm2) - math.log2(self._f * TEXEL_M)).astype(np.float32)
-        self._period = np.float32(period)
-        self._inv_period = np.float32(1.0 / period)
+        self._tables = np.zeros((_ROWS, 256), dtype=np.float32)
+        kappa, d = float(COLUMN_STRIDE), float(ROW_STRIDE)
+        for j in range(n):
+            for level in range(LEVELS - 1):
+                i = (j << _LEVEL_BITS) + level
+                s = 2.0**-level
+                self._tables[_SCALE, i] = s
+                self._tables[_X0, i] = s * (0.5 - 2.0 * kappa) + 2.0 * kappa + 0.5
+                self._tables[_Y0, i] = s * (0.5 + j * d) + 0.5
+        self._x_up = np.float32(kappa + 0.25)
+        # lod = log2(|m|²/(f·τ)) − 2·log2 w − log2 s: the first term per pixel, once
+        self._lod_base = (np.log2(norm2) - math.log2(self._f * TEXEL_M)).astype(np.float32)
         shape = self.shape
         self._b = {name: np.empty(shape, dtype=np.float32) for name in _BUFFERS}
-        self._lut = np.empty((_Q, *shape), dtype=np.float32)
         self._pick = np.empty(shape, dtype=np.uint8)
         self._level = np.empty(shape, dtype=np.uint8)
-        self._mask = np.empty(shape, dtype=bool)
+        self._index = np.empty(shape, dtype=np.uint8)
+        self._mask = np.empty(shape, dtype=np.uint8)
         self._step = np.empty(shape, dtype=np.uint8)
-        self._rgb = np.empty((*shape, 3), dtype=np.float32) if self.color else self._mask
-        #: to_pixels' work arrays (DN, noise), by the radiance's shape
-        self._dn: dict[tuple[int, ...], tuple[F32, F32]] = {}
+        self._rgb = np.empty((*shape, 3), dtype=np.float32) if self.color else self._b["tmp"]
+        sigma = self.profile.noise_sigma_dn
+        channels = 3 if self.color else 1
+        self._noise = NoiseBank(seed, sigma, *shape, channels) if sigma > 0 else None
+        #: to_pixels' work arrays, by the radiance's shape
+        self._dn: dict[tuple[int, ...], F32] = {}
 
     # --- one eye ---------------------------------------------------------------------------
 
-    def _affine(self, a: float, b: float, c: float, out: F32) -> F32:
-        """a·x + b·y + c over the image, into ``out`` (one SIMD pass)."""
+    def _affine(self, coef: NDArray[np.float64], out: F32) -> F32:
+        """a·x + b·y + c over the image for coef = (a, b, c), into ``out`` (one SIMD pass)."""
+        a, b, c = (float(v) for v in coef)
         return cast(F32, cv2.addWeighted(self._x, a, self._y, b, c, dst=out))
 
-    @staticmethod
-    def _coefficients(g: NDArray[np.float64], j: int) -> tuple[float, float, float]:
-        """Plane ``j``'s inverse-depth coefficients (a, b, c) of a·x + b·y + c."""
-        return float(g[j, 0]), float(g[j, 1]), float(g[j, 2])
+    def _visible(self, g: NDArray[np.float64]) -> NDArray[np.intp]:
+        """The planes that may be seen (ascending): every plane that is the nearest anywhere
+        in the image, and a few more. Inverse depths are affine, so over a cell of a coarse
+        grid each plane's is largest and smallest at a corner; the nearest plane's, W, is at
+        least every plane's smallest there. A plane whose largest is below that bound (or
+        not positive) in every cell is nearer nowhere in it: it is behind the others."""
+        nx, ny = _CULL_GRID
+        w = (self._grid @ g.T).T.reshape(len(g), nx + 1, ny + 1)
+        corners = np.stack((w[:, :-1, :-1], w[:, 1:, :-1], w[:, :-1, 1:], w[:, 1:, 1:]))
+        high, low = corners.max(axis=0), corners.min(axis=0)  # (planes, nx, ny)
+        bound = np.maximum(low.max(axis=0), 0.0)
+        return np.flatnonzero(((high > bound) | ((high == bound) & (high > 0))).any(axis=(1, 2)))
 
     def radiance(self, eta: ArrayLike, eye: str) -> F32:
         """What ``eye`` sees at pose ``eta``: radiance (H, W), or (H, W, 3) in R, G, B order
         for an RGB camera, before vignetting, exposure and noise. The result is a work
         array of this renderer: valid until the next call."""
         r_wo, o = self.rig.eye_pose(eta, eye)
-        b, lut, pick = self._b, self._lut, self._pick
+        b, pick, mask, step, t = self._b, self._pick, self._mask, self._step, self._tables
         s = np.maximum(self._normals @ o + self._offsets, MIN_CLEARANCE_M)
         g = -(self._normals @ r_wo) / s[:, None]  # (planes, 3): inverse depth coefficients
-        seen = np.flatnonzero((self._corners @ g.T).max(axis=0) > 0.0)
-        w, tmp = b["w"], b["tmp"]
+        seen = self._visible(g)
+        # texture coordinate numerators c·w = (e·R_wo/τ + b·g)·m, the offsets b taken into
+        # one period first (the texture repeats) so that float32 keeps sub-texel precision
+        rel = o - self._origins
+        period = self._period
+        base_u = ((rel * self._eu).sum(axis=1) / TEXEL_M - 0.5) % period
+        base_v = ((rel * self._ev).sum(axis=1) / TEXEL_M - 0.5) % period
+        nu = self._eu @ r_wo / TEXEL_M + base_u[:, None] * g
+        nv = self._ev @ r_wo / TEXEL_M + base_v[:, None] * g
+        w, tmp, cu, cv = b["w"], b["tmp"], b["cu"], b["cv"]
         if len(seen) == 0:  # cannot happen in water bounded by a surface and a floor
             w.fill(MIN_INVERSE_DEPTH)
             pick.fill(0)
+            cu.fill(0.0)
+            cv.fill(0.0)
         else:
-            self._affine(*self._coefficients(g, seen[0]), out=w)
-            pick.fill(seen[0])
-            # seen is ascending, so j exceeds every index in pick so far: max(pick, j·mask)
-            # is j where the plane is nearer and pick elsewhere (a masked copyto costs 20×)
-            mask, step = self._mask, self._step
+            j = int(seen[0])
+            self._affine(g[j], w)
+            self._affine(nu[j], cu)
+            self._affine(nv[j], cv)
+            pick.fill(j << _LEVEL_BITS)
+            # seen is ascending, so j·8 exceeds every index in pick so far: max(pick, mask & j·8)
+            # is j·8 where the plane is nearer and pick elsewhere
             for j in seen[1:]:
-                self._affine(*self._coefficients(g, j), out=tmp)
-                np.greater(tmp, w, out=mask)
-                np.multiply(mask.view(np.uint8), np.uint8(j), out=step)
-                np.maximum(pick, step, out=pick)
-                np.maximum(w, tmp, out=w)
+                j = int(j)
+                self._affine(g[j], tmp)
+                cv2.compare(tmp, w, cv2.CMP_GT, dst=mask)
+                cv2.max(w, tmp, dst=w)
+                np.bitwise_and(mask, np.uint8(j << _LEVEL_BITS), out=step)
+                cv2.max(pick, step, dst=pick)
+                cv2.copyTo(self._affine(nu[j], tmp), mask, cu)
+                cv2.copyTo(self._affine(nv[j], tmp), mask, cv)
         np.maximum(w, MIN_INVERSE_DEPTH, out=w)
         depth = np.divide(1.0, w, out=b["depth"])
-        # the seen planes' coefficients (s, t in texels, z in m = base + Z·(a·x + b·y + c))
-        t = self._tables
-        rel = o - self._origins
-        u_coef, v_coef = self._eu @ r_wo / TEXEL_M, self._ev @ r_wo / TEXEL_M
-        t[_U : _U + 3, seen] = u_coef[seen].T
-        t[_U + 3, seen] = (rel[seen] * self._eu[seen]).sum(axis=1) / TEXEL_M - 0.5
-        t[_V : _V + 3, seen] = v_coef[seen].T
-        t[_V + 3, seen] = (rel[seen] * self._ev[seen]).sum(axis=1) / TEXEL_M - 0.5
-        t[_LOG_DIST, seen] = np.log(s[seen])
-        for q in _PER_FRAME + _PER_PLANE:
-            cv2.LUT(pick, t[q : q + 1], dst=lut[q])
-        cu = self._coordinate(_U, depth, b["cu"])
-        cv = self._coordinate(_V, depth, b["cv"])
+        np.multiply(cu, depth, out=cu)
+        np.multiply(cv, depth, out=cv)
         self._wrap(cu)
         self._wrap(cv)
-        zhit = self._affine(float(r_wo[2, 0]), float(r_wo[2, 1]), float(r_wo[2, 2]), b["z"])
-        zhit *= depth
-        zhit += np.float32(o[2])
-        np.maximum(zhit, 0.0, out=zhit)
+        # the per-frame table rows: −log2 s per plane and its light (ρ_k·e^(−K_k·o_z))
+        rows = np.arange(len(s)) << _LEVEL_BITS
+        t[_LOG_DIST, rows] = -np.log2(s)
+        oz = float(o[2])
+        light = self._albedo * np.exp(-np.asarray(self._kd) * oz)
+        if not self.color:
+            light = light * np.asarray(LUMA)
+        t[_LIGHT : _LIGHT + 3, rows] = light.T
         tex = self._texture(cu, cv, w)
+        # z − o_z = Z·(R_wo·m)_z, at least −o_z (no point lit above the surface)
+        zz = self._affine(r_wo[2], b["z"])
+        np.multiply(zz, depth, out=zz)
+        np.maximum(zz, -oz, out=zz)
         rng = np.multiply(depth, self._norm, out=b["range"])
-        zc = max(float(o[2]), 0.0)
-        att, lit = b["att"], b["lit"]
+        zc = max(oz, 0.0)
+        att, lit, coef = b["att"], b["lit"], b["tmp"]
         if not self.color:
             direct, veil = b["direct"], b["veil"]
             direct.fill(0.0)
-            veil.fill(0.0)
+            veil.fill(sum(LUMA[k] * self._veil[k] * math.exp(-self._kd[k] * zc) for k in range(3)))
             for ch in range(3):
+                # direct += luma·ρ·e^(−K·z)·e^(−c·r); veil −= luma·B·e^(−K·z_cam)·e^(−c·r)
+                cv2.exp(cv2.addWeighted(rng, -self._c[ch], zz, -self._kd[ch], 0.0, dst=lit),
+                        dst=lit)  # fmt: skip
+                cv2.accumulateProduct(lit, cv2.LUT(pick, t[_LIGHT + ch : _LIGHT + ch + 1],
+                                                   dst=coef), direct)  # fmt: skip
                 cv2.exp(np.multiply(rng, np.float32(-self._c[ch]), out=att), dst=att)
-                cv2.exp(np.multiply(zhit, np.float32(-self._kd[ch]), out=lit), dst=lit)
-                lit *= att
-                lit *= lut[_ALBEDO + ch]
-                cv2.scaleAdd(lit, LUMA[ch], direct, dst=direct)
                 bk = LUMA[ch] * self._veil[ch] * math.exp(-self._kd[ch] * zc)
-                cv2.addWeighted(att, -bk, veil, 1.0, bk, dst=veil)  # += bk·(1 − att)
-            direct *= tex
-            direct += veil
-            return direct
+                cv2.scaleAdd(att, -bk, veil, dst=veil)
+            cv2.accumulateProduct(direct, tex, veil)
+            return veil
         out = self._rgb
         for ch in range(3):
-            cv2.exp(np.multiply(rng, np.float32(-self._c[ch]), out=att), dst=att)
-            cv2.exp(np.multiply(zhit, np.float32(-self._kd[ch]), out=lit), dst=lit)
-            lit *= att
-            lit *= lut[_ALBEDO + ch]
+            cv2.exp(cv2.addWeighted(rng, -self._c[ch], zz, -self._kd[ch], 0.0, dst=lit), dst=lit)
+            lit *= cv2.LUT(pick, t[_LIGHT + ch : _LIGHT + ch + 1], dst=coef)
             lit *= tex
+            cv2.exp(np.multiply(rng, np.float32(-self._c[ch]), out=att), dst=att)
             bk = self._veil[ch] * math.exp(-self._kd[ch] * zc)
-            cv2.addWeighted(att, -bk, lit, 1.0, bk, dst=lit)
+            cv2.addWeighted(att, -bk, lit, 1.0, bk, dst=lit)  # + bk·(1 − att)
             out[..., ch] = lit
         return out
 
     def _wrap(self, c: F32) -> None:
         """c − ⌊c/P⌋·P in place: texel coordinates into one period."""
-        tmp = np.multiply(c, self._inv_period, out=self._b["tmp"])
+        tmp = np.multiply(c, np.float32(1.0 / self._period), out=self._b["tmp"])
         np.floor(tmp, out=tmp)
-        tmp *= self._period
-        c -= tmp
-
-    def _coordinate(self, q: int, depth: F32, out: F32) -> F32:
-        """base + Z·(a·x + b·y + c) with the per-pixel a, b, c, base of table rows q…q+3."""
-        lut, tmp = self._lut, self._b["tmp"]
-        np.multiply(lut[q], self._x, out=out)
-        np.multiply(lut[q + 1], self._y, out=tmp)
-        out += tmp
-        out += lut[q + 2]
-        out *= depth
-        out += lut[q + 3]
-        return out
+        cv2.scaleAdd(tmp, -self._period, c, dst=c)
 
     def _texture(self, cu: F32, cv: F32, w: F32) -> F32:
         """Trilinear read of the atlas at level-0 texel coordinates (cu, cv) of each pixel's
         plane: the levels L and L + 1 around lod = log2(|m|²/(f·w²·s)/τ) (the footprint, module
         docstring), each with one ``cv2.remap``."""
-        b, lut, lt = self._b, self._lut, self._level_tables
-        lod, frac, scale, tmp = b["lod"], b["frac"], b["scale"], b["lvl"]
+        b, t = self._b, self._tables
+        lod, frac, scale, tmp = b["lod"], b["frac"], b["scale"], b["tmp"]
+        level, index = self._level, self._index
         cv2.log(w, dst=lod)
-        cv2.addWeighted(lod, -2.0 * _INV_LN2, lut[_LOG_DIST], -_INV_LN2, 0.0, dst=lod)
-        lod += self._lod_base  # log2(|m|²/(f·τ))
-        np.clip(lod, 0.0, LEVELS - 1.0, out=lod)
-        np.floor(lod, out=frac)
-        np.minimum(frac, LEVELS - 2.0, out=frac)
-        np.copyto(self._level, frac, casting="unsafe")
-        np.subtract(lod, frac, out=frac)  # the upper level's weight
-        cv2.LUT(self._level, lt[_SCALE : _SCALE + 1], dst=scale)
+        cv2.LUT(self._pick, t[_LOG_DIST : _LOG_DIST + 1], dst=tmp)  # −log2 s
+        cv2.addWeighted(lod, -2.0 * _INV_LN2, tmp, 1.0, 0.0, dst=lod)
+        lod += self._lod_base  # + log2(|m|²/(f·τ))
+        np.maximum(lod, 0.0, out=lod)
+        np.minimum(lod, LEVELS - 1.0, out=lod)
+        np.copyto(level, lod, casting="unsafe")  # ⌊lod⌋ (lod ≥ 0)
+        np.minimum(level, LEVELS - 2, out=level)
+        np.subtract(lod, level, out=frac)  # the upper level's weight
+        cv2.add(self._pick, level, dst=index)  # j·8 + L
+        cv2.LUT(index, t[_SCALE : _SCALE + 1], dst=scale)
         mx, my = b["mx"], b["my"]
-        # level-L texel centres: c_L = (c_0 + ½)/2^L − ½, + 1 for the wrapped border; the
-        # rows of plane j at level L start at j·(P_L + 2) = j·(P·2^−L + 2)
-        np.add(cu, 0.5, out=mx)
-        mx *= scale
-        mx += cv2.LUT(self._level, lt[_COLUMN : _COLUMN + 1], dst=tmp)
-        np.add(cv, lut[_ROW_SCALED], out=my)  # + j·P + ½
-        my *= scale
-        my += lut[_ROW]  # + 2j + ½
-        lower = cv2.remap(self.atlas.image, mx, my, cv2.INTER_LINEAR,
+        # level L at x = s·c_u + x0(L), y = s·c_v + y0(j, L) (TextureAtlas)
+        cv2.LUT(index, t[_X0 : _X0 + 1], dst=mx)
+        cv2.accumulateProduct(cu, scale, mx)
+        cv2.LUT(index, t[_Y0 : _Y0 + 1], dst=my)
+        cv2.accumulateProduct(cv, scale, my)
+        image = self.atlas.image
+        lower = cv2.remap(image, mx, my, cv2.INTER_LINEAR, dst=b["lower"],
                           borderMode=cv2.BORDER_REPLICATE)  # fmt: skip
-        # level L + 1 from level L's coordinates: x' = x/2 + Δcolumn, y' = y/2 + ¼ + j
-        mx *= 0.5
-        mx += cv2.LUT(self._level, lt[_COLUMN_UP : _COLUMN_UP + 1], dst=tmp)
-        my *= 0.5
-        my += lut[_ROW_UP]
-        upper = cast(F32, cv2.remap(self.atlas.image, mx, my, cv2.INTER_LINEAR,
-                                    borderMode=cv2.BORDER_REPLICATE))  # fmt: skip
-        upper -= lower
-        upper *= frac
-        upper += lower
-        return upper
+        # level L + 1: (x/2 + κ + ¼, y/2 + ¼)
+        cv2.addWeighted(mx, 0.5, mx, 0.0, float(self._x_up), dst=mx)
+        cv2.addWeighted(my, 0.5, my, 0.0, 0.25, dst=my)
+        upper = cv2.remap(image, mx, my, cv2.INTER_LINEAR, dst=b["upper"],
+                          borderMode=cv2.BORDER_REPLICATE)  # fmt: skip
+        cv2.subtract(upper, lower, dst=upper)
+        cv2.accumulateProduct(upper, frac, lower)
+        return cast(F32, lower)
 
     # --- the pair --------------------------------------------------------------------------
 
@@ -315,22 +327,17 @@ class Renderer:
         """Radiance → 8-bit pixels: vignetting, exposure, read noise, rounding, clipping. An
         RGB image comes out in OpenCV's B, G, R order."""
         color = radiance.ndim == 3
-        work = self._dn.get(radiance.shape)
-        if work is None:
-            work = self._dn[radiance.shape] = (np.empty_like(radiance), np.empty_like(radiance))
-        dn, noise = work
-        np.multiply(radiance, self._gain[..., None] if color else self._gain, out=dn)
-        sigma = self.profile.noise_sigma_dn
-        if sigma > 0:
-            noise_rng(self.seed, seq, eye).standard_normal(dn.shape, dtype=np.float32, out=noise)
-            noise *= np.float32(sigma)
-            dn += noise
-        np.maximum(dn, 0.0, out=dn)  # np.clip's own wrappers cost more than its pass
-        np.minimum(dn, 255.0, out=dn)
-        dn += 0.5
-        out = np.empty(dn.shape, dtype=np.uint8)  # a new array: a Frame keeps it
-        np.copyto(out, dn[..., ::-1] if color else dn, casting="unsafe")
-        return out
+        dn = self._dn.get(radiance.shape)
+        if dn is None:
+            dn = self._dn[radiance.shape] = np.empty_like(radiance)
+        np.multiply(radiance, self._gain3 if color else self._gain, out=dn)
+        if self._noise is None:
+            out = cv2.convertScaleAbs(dn)  # dn ≥ 0: rounded and saturated to 0…255
+        else:
+            noise, sign = self._noise.noise(seq, eye)
+            out = (cv2.add if sign > 0 else cv2.subtract)(dn, noise, dtype=cv2.CV_8U)
+        # a new array: a Frame keeps it
+        return cast(U8, cv2.cvtColor(out, cv2.COLOR_RGB2BGR) if color else out)
 
     def render_pair(self, eta: ArrayLike, seq: int) -> tuple[U8, U8]:
         """Both eyes at pose ``eta`` (the same instant), frame ``seq``'s noise."""

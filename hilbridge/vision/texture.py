@@ -172,17 +172,31 @@ def plane_texture(
     return np.asarray(np.clip(tex, 0.02, 1.5), dtype=np.float32)
 
 
+#: the atlas's column stride κ and row stride D (module docstring of :class:`TextureAtlas`):
+#: the smallest multiples of 2^(LEVELS−2) and 2^(LEVELS−1) that leave room for every level
+COLUMN_STRIDE: Final = -(-(PERIOD_TEXELS + (1 << (LEVELS - 1))) // (1 << (LEVELS - 2))) * (
+    1 << (LEVELS - 2)
+)
+ROW_STRIDE: Final = -(-(PERIOD_TEXELS + (1 << LEVELS)) // (1 << (LEVELS - 1))) * (1 << (LEVELS - 1))
+
+
 @dataclass(frozen=True)
 class TextureAtlas:
     """Every plane's texture and its pyramid in one image, so that one ``cv2.remap`` reads
-    any plane at any level: level L (period P_L = P/2^L texels) occupies the columns from
-    ``column_offsets[L]``, plane j the rows from j·(P_L + 2), each texture with a one-texel
-    border copied from the opposite edge so that bilinear reads wrap. So plane j's level-L
-    texel (row r, column c) is at ``image[j·(P_L + 2) + 1 + r, column_offsets[L] + 1 + c]``."""
+    any plane at any level. Level L (period P_L = P/2^L texels, scale s_L = 2^−L) of plane j
+    occupies the columns from ``column_offsets[L]`` = 2κ·(1 − s_L) and the rows from
+    ``row_offsets[j][L]`` = j·D·s_L (κ = :data:`COLUMN_STRIDE`, D = :data:`ROW_STRIDE`), each
+    texture with a one-texel border copied from the opposite edge so that bilinear reads wrap.
+    So plane j's level-L texel (row r, column c) is at ``image[j·D·s_L + 1 + r, 2κ·(1 − s_L) +
+    1 + c]``, and a level-0 texel coordinate (c_u, c_v) (texel centres at whole numbers) is
+    read at level L at image x = s_L·(c_u + ½ − 2κ) + 2κ + ½, y = s_L·(c_v + ½ + j·D) + ½:
+    level L + 1 at (x/2 + κ + ¼, y/2 + ¼), the same for every plane and level (what
+    :class:`~hilbridge.vision.render.Renderer` relies on for its second read)."""
 
     frames: tuple[PlaneFrame, ...]
     image: F32
     column_offsets: tuple[int, ...]
+    row_offsets: tuple[tuple[int, ...], ...]
 
     @property
     def texel_m(self) -> float:
@@ -199,11 +213,12 @@ def build_atlas(
     """The texture atlas of ``boundaries`` (about 0.1 s and 5 MB per plane); ``markers``
     and ``plain`` as for :func:`plane_texture`."""
     frames = tuple(plane_frames(boundaries))
-    offsets = [0]
-    for level in range(LEVELS - 1):
-        offsets.append(offsets[-1] + level_period(level) + 2)
-    width = offsets[-1] + level_period(LEVELS - 1) + 2
-    image = np.zeros((len(frames) * (PERIOD_TEXELS + 2), width), dtype=np.float32)
+    kappa, d = COLUMN_STRIDE, ROW_STRIDE
+    columns = tuple(2 * kappa - (2 * kappa >> level) for level in range(LEVELS))
+    rows = tuple(tuple(j * d >> level for level in range(LEVELS)) for j in range(len(frames)))
+    width = columns[-1] + level_period(LEVELS - 1) + 2
+    height = rows[-1][0] + PERIOD_TEXELS + 2
+    image = np.zeros((height, width), dtype=np.float32)
     for j, frame in enumerate(frames):
         tex = plane_texture(frame, texture_seed, markers=markers, plain=plain)
         for level in range(LEVELS):
@@ -211,10 +226,9 @@ def build_atlas(
                 half = tex.shape[0] // 2
                 tex = cast(F32, cv2.resize(tex, (half, half), interpolation=cv2.INTER_AREA))
             size = level_period(level) + 2
-            image[j * size : (j + 1) * size, offsets[level] : offsets[level] + size] = np.pad(
-                tex, 1, mode="wrap"
-            )
-    return TextureAtlas(frames, image, tuple(offsets))
+            r0, c0 = rows[j][level], columns[level]
+            image[r0 : r0 + size, c0 : c0 + size] = np.pad(tex, 1, mode="wrap")
+    return TextureAtlas(frames, image, columns, rows)
 
 
 def level_period(level: int) -> int:
