@@ -88,6 +88,17 @@ class StereoRig:
         r_wb = rotation_zyx(e[3], e[4], e[5])
         return r_wb @ self.r_body_optical, e[:3] + r_wb @ self.eye_body_m[eye]
 
+    def eyes_pose(self, eta: ArrayLike) -> tuple[Array, tuple[Array, Array]]:
+        """R_wo (the same for both eyes: the pair is rectified) and the left and the right
+        eye's optical centres in NED (m), as :meth:`eye_pose` gives them."""
+        e = np.asarray(eta, dtype=float)
+        r_wb = rotation_zyx(e[3], e[4], e[5])
+        p = e[:3]
+        return r_wb @ self.r_body_optical, (
+            p + r_wb @ self.eye_body_m["left"],
+            p + r_wb @ self.eye_body_m["right"],
+        )
+
     def project(self, eta: ArrayLike, eye: str, points_ned: ArrayLike) -> tuple[Array, Array]:
         """Pixel coordinates (N, 2) of NED points seen by ``eye`` at pose ``eta``, and their
         depths Z along the optical axis (N,); a point behind the eye has Z ≤ 0."""

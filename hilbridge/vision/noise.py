@@ -10,9 +10,10 @@ channel for an RGB camera), float32, from ``SeedSequence(seed, spawn_key=(crc32(
 eye from the second, so that the two eyes of a frame never share noise (a stereo matcher
 would find it).
 
-**A frame.** Eye e of frame ``seq`` takes, from ``SeedSequence(seed, spawn_key=(crc32(
-"sensor.stereo_camera"), seq, e))``, one image k of its half, an offset (dy, dx) in
-0…``PAD`` each and a sign ±1: its noise is ±bank[k][dy : dy + H, dx : dx + W]. Each pixel's
+**A frame.** Frame ``seq`` draws 8 words from ``SeedSequence(seed, spawn_key=(crc32(
+"sensor.stereo_camera"), seq))``; with words 4e … 4e + 3 eye e takes one image k of its half,
+an offset (dy, dx) in 0…``PAD`` each and a sign ±1: its noise is
+±bank[k][dy : dy + H, dx : dx + W]. Each pixel's
 noise is still N(0, σ²), independent of its neighbours' and of the other eye's; it depends only
 on the seed, the sequence number and the eye (never on which frames were rendered or dropped).
 
@@ -52,6 +53,7 @@ class NoiseBank:
         self.shape = (height, width) if channels == 1 else (height, width, channels)
         rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(_KEY,))))
         big = (height + PAD, width + PAD, *self.shape[2:])
+        self._words: tuple[int, list[int]] = (-1, [])
         self.images: list[F32] = []
         for _ in range(IMAGES):
             image = rng.standard_normal(big, dtype=np.float32)
@@ -60,11 +62,14 @@ class NoiseBank:
 
     def choice(self, seq: int, eye: int) -> tuple[int, int, int, int]:
         """(image, dy, dx, sign) of eye ``eye`` (0 left, 1 right) of frame ``seq``."""
-        words = np.random.SeedSequence(self.seed, spawn_key=(_KEY, seq, eye)).generate_state(4)
+        if self._words[0] != seq:  # the right eye follows the left: one draw per frame
+            state = np.random.SeedSequence(self.seed, spawn_key=(_KEY, seq)).generate_state(8)
+            self._words = (seq, [int(v) for v in state])
+        words = self._words[1][4 * eye : 4 * eye + 4]
         half = IMAGES // 2
-        k = eye * half + int(words[0]) % half
-        dy, dx = int(words[1]) % (PAD + 1), int(words[2]) % (PAD + 1)
-        return k, dy, dx, 1 if int(words[3]) & 1 else -1
+        k = eye * half + words[0] % half
+        dy, dx = words[1] % (PAD + 1), words[2] % (PAD + 1)
+        return k, dy, dx, 1 if words[3] & 1 else -1
 
     def noise(self, seq: int, eye: int) -> tuple[F32, int]:
         """The noise of eye ``eye`` of frame ``seq``: a view into the bank (do not write to

@@ -86,10 +86,20 @@ _CULL_GRID: Final = (8, 6)
 _LOG_DIST, _LIGHT, _SCALE, _X0, _Y0 = 0, 1, 4, 5, 6
 _ROWS: Final = 7
 _INV_LN2: Final = 1.0 / math.log(2.0)
-_BUFFERS = (
-    "w", "tmp", "depth", "cu", "cv", "z", "range", "att", "lit", "direct", "veil",
-    "lod", "frac", "scale", "mx", "my", "lower", "upper",
-)  # fmt: skip
+# the work arrays, each name an array of its own or another's that is dead by then: a frame
+# streams fewer distinct megabytes through the caches (after the texture read, its
+# coordinates' arrays carry the light)
+_BUFFERS = ("w", "tmp", "depth", "cu", "cv", "lod", "frac", "my", "lower", "upper")
+_ALIASES = {
+    "mx": "w",  # w is dead once its log is taken
+    "scale": "lod",  # lod is dead once it is split into level and weight
+    "z": "cu",
+    "range": "cv",
+    "att": "w",
+    "lit": "my",
+    "direct": "lod",
+    "veil": "upper",
+}
 
 
 class Renderer:
@@ -122,7 +132,12 @@ class Renderer:
         gx = np.linspace(-k.cx / k.fx, (k.width - 1 - k.cx) / k.fx, _CULL_GRID[0] + 1)
         gy = np.linspace(-k.cy / k.fy, (k.height - 1 - k.cy) / k.fy, _CULL_GRID[1] + 1)
         nodes = np.stack(np.meshgrid(gx, gy, indexing="ij"), axis=-1).reshape(-1, 2)
-        self._grid = np.column_stack((nodes, np.ones(len(nodes))))  # (nodes, 3): (x, y, 1)
+        self._grid_t = np.column_stack((nodes, np.ones(len(nodes)))).T  # (3, nodes)
+        node = np.arange(len(nodes)).reshape(len(gx), len(gy))
+        #: (4, cells): each cell's corner nodes
+        self._cells = np.stack(
+            (node[:-1, :-1], node[1:, :-1], node[:-1, 1:], node[1:, 1:])
+        ).reshape(4, -1)
         a = self.profile.vignetting
         vignette = (1.0 - a) + a / (norm2 * norm2)
         self._gain = (255.0 * self.profile.exposure * vignette).astype(np.float32)
@@ -138,11 +153,24 @@ class Renderer:
         self._origins = np.array([f.origin for f in atlas.frames])
         self._eu = np.array([f.e_u for f in atlas.frames])
         self._ev = np.array([f.e_v for f in atlas.frames])
-        self._albedo = np.array([ALBEDO[f.kind] for f in atlas.frames])
+        albedo = np.array([ALBEDO[f.kind] for f in atlas.frames])
+        #: (3, planes): each plane's ρ_k, times luma_k for a mono camera
+        self._albedo_t = (albedo if self.color else albedo * np.asarray(LUMA)).T.copy()
+        self._rows = np.arange(len(planes)) << _LEVEL_BITS
         self._c = [float(c) for c in optics.attenuation_per_m]
         self._kd = [float(c) for c in optics.diffuse_attenuation_per_m]
-        self._veil = [float(c) for c in optics.veiling_light]
+        self._kd_arr = np.asarray(self._kd)
+        # the veiling light B_k, times luma_k for a mono camera
+        self._veil = [
+            float(c) * (1.0 if self.color else LUMA[k]) for k, c in enumerate(optics.veiling_light)
+        ]
         self._period = float(atlas.period_texels)
+        # the texture axes (u of every plane, then v) in texels, and their origins' offsets
+        axes = np.vstack((self._eu, self._ev))
+        self._axes = axes / TEXEL_M
+        self._axes_origin = (np.vstack((self._origins, self._origins)) * axes).sum(
+            axis=1
+        ) / TEXEL_M + 0.5
         # the tables (index j·8 + L); the per-frame rows are written at j·8 (plane lookups)
         n = len(planes)
         self._tables = np.zeros((_ROWS, 256), dtype=np.float32)
@@ -159,6 +187,7 @@ class Renderer:
         self._lod_base = (np.log2(norm2) - math.log2(self._f * TEXEL_M)).astype(np.float32)
         shape = self.shape
         self._b = {name: np.empty(shape, dtype=np.float32) for name in _BUFFERS}
+        self._b.update({name: self._b[other] for name, other in _ALIASES.items()})
         self._pick = np.empty(shape, dtype=np.uint8)
         self._level = np.empty(shape, dtype=np.uint8)
         self._index = np.empty(shape, dtype=np.uint8)
@@ -173,99 +202,100 @@ class Renderer:
 
     # --- one eye ---------------------------------------------------------------------------
 
-    def _affine(self, coef: NDArray[np.float64], out: F32) -> F32:
-        """a·x + b·y + c over the image for coef = (a, b, c), into ``out`` (one SIMD pass)."""
-        a, b, c = (float(v) for v in coef)
-        return cast(F32, cv2.addWeighted(self._x, a, self._y, b, c, dst=out))
+    def _affine(self, coef: list[float], out: F32) -> F32:
+        """a·x + b·y + c over the image for coef = [a, b, c], into ``out`` (one SIMD pass)."""
+        return cast(F32, cv2.addWeighted(self._x, coef[0], self._y, coef[1], coef[2], dst=out))
 
-    def _visible(self, g: NDArray[np.float64]) -> NDArray[np.intp]:
+    def _visible(self, g: NDArray[np.float64]) -> list[int]:
         """The planes that may be seen (ascending): every plane that is the nearest anywhere
         in the image, and a few more. Inverse depths are affine, so over a cell of a coarse
         grid each plane's is largest and smallest at a corner; the nearest plane's, W, is at
         least every plane's smallest there. A plane whose largest is below that bound (or
         not positive) in every cell is nearer nowhere in it: it is behind the others."""
-        nx, ny = _CULL_GRID
-        w = (self._grid @ g.T).T.reshape(len(g), nx + 1, ny + 1)
-        corners = np.stack((w[:, :-1, :-1], w[:, 1:, :-1], w[:, :-1, 1:], w[:, 1:, 1:]))
-        high, low = corners.max(axis=0), corners.min(axis=0)  # (planes, nx, ny)
-        bound = np.maximum(low.max(axis=0), 0.0)
-        return np.flatnonzero(((high > bound) | ((high == bound) & (high > 0))).any(axis=(1, 2)))
+        corners = (g @ self._grid_t)[:, self._cells]  # (planes, 4, cells)
+        high, low = corners.max(axis=1), corners.min(axis=1)
+        bound = low.max(axis=0)
+        seen = ((high >= bound) & (high > 0.0)).any(axis=1)
+        return [int(j) for j in np.flatnonzero(seen)]
 
     def radiance(self, eta: ArrayLike, eye: str) -> F32:
         """What ``eye`` sees at pose ``eta``: radiance (H, W), or (H, W, 3) in R, G, B order
         for an RGB camera, before vignetting, exposure and noise. The result is a work
         array of this renderer: valid until the next call."""
         r_wo, o = self.rig.eye_pose(eta, eye)
+        return self._radiance(r_wo, o)
+
+    def _radiance(self, r_wo: NDArray[np.float64], o: NDArray[np.float64]) -> F32:
+        """:meth:`radiance` of the eye at ``o`` turned by ``r_wo`` (optical → NED)."""
         b, pick, mask, step, t = self._b, self._pick, self._mask, self._step, self._tables
-        s = np.maximum(self._normals @ o + self._offsets, MIN_CLEARANCE_M)
-        g = -(self._normals @ r_wo) / s[:, None]  # (planes, 3): inverse depth coefficients
+        s = self._normals @ o + self._offsets
+        inside = float(s.min()) >= MIN_CLEARANCE_M
+        np.maximum(s, MIN_CLEARANCE_M, out=s)
+        g = (self._normals @ r_wo) / -s[:, None]  # (planes, 3): inverse depth coefficients
         seen = self._visible(g)
         # texture coordinate numerators c·w = (e·R_wo/τ + b·g)·m, the offsets b taken into
         # one period first (the texture repeats) so that float32 keeps sub-texel precision
-        rel = o - self._origins
-        period = self._period
-        base_u = ((rel * self._eu).sum(axis=1) / TEXEL_M - 0.5) % period
-        base_v = ((rel * self._ev).sum(axis=1) / TEXEL_M - 0.5) % period
-        nu = self._eu @ r_wo / TEXEL_M + base_u[:, None] * g
-        nv = self._ev @ r_wo / TEXEL_M + base_v[:, None] * g
+        base = (self._axes @ o - self._axes_origin) % self._period
+        coefs = self._axes @ r_wo + base[:, None] * np.vstack((g, g))
+        n = len(s)
+        gl, nul, nvl = g.tolist(), coefs[:n].tolist(), coefs[n:].tolist()
         w, tmp, cu, cv = b["w"], b["tmp"], b["cu"], b["cv"]
-        if len(seen) == 0:  # cannot happen in water bounded by a surface and a floor
+        if not seen:  # cannot happen in water bounded by a surface and a floor
             w.fill(MIN_INVERSE_DEPTH)
             pick.fill(0)
             cu.fill(0.0)
             cv.fill(0.0)
         else:
-            j = int(seen[0])
-            self._affine(g[j], w)
-            self._affine(nu[j], cu)
-            self._affine(nv[j], cv)
+            j = seen[0]
+            self._affine(gl[j], w)
+            self._affine(nul[j], cu)
+            self._affine(nvl[j], cv)
             pick.fill(j << _LEVEL_BITS)
             # seen is ascending, so j·8 exceeds every index in pick so far: max(pick, mask & j·8)
             # is j·8 where the plane is nearer and pick elsewhere
             for j in seen[1:]:
-                j = int(j)
-                self._affine(g[j], tmp)
+                self._affine(gl[j], tmp)
                 cv2.compare(tmp, w, cv2.CMP_GT, dst=mask)
                 cv2.max(w, tmp, dst=w)
                 np.bitwise_and(mask, np.uint8(j << _LEVEL_BITS), out=step)
                 cv2.max(pick, step, dst=pick)
-                cv2.copyTo(self._affine(nu[j], tmp), mask, cu)
-                cv2.copyTo(self._affine(nv[j], tmp), mask, cv)
+                cv2.copyTo(self._affine(nul[j], tmp), mask, cu)
+                cv2.copyTo(self._affine(nvl[j], tmp), mask, cv)
         np.maximum(w, MIN_INVERSE_DEPTH, out=w)
         depth = np.divide(1.0, w, out=b["depth"])
-        np.multiply(cu, depth, out=cu)
-        np.multiply(cv, depth, out=cv)
+        cv2.multiply(cu, depth, dst=cu)
+        cv2.multiply(cv, depth, dst=cv)
         self._wrap(cu)
         self._wrap(cv)
         # the per-frame table rows: −log2 s per plane and its light (ρ_k·e^(−K_k·o_z))
-        rows = np.arange(len(s)) << _LEVEL_BITS
-        t[_LOG_DIST, rows] = -np.log2(s)
         oz = float(o[2])
-        light = self._albedo * np.exp(-np.asarray(self._kd) * oz)
-        if not self.color:
-            light = light * np.asarray(LUMA)
-        t[_LIGHT : _LIGHT + 3, rows] = light.T
+        t[_LOG_DIST, self._rows] = -np.log2(s)
+        t[_LIGHT : _LIGHT + 3, self._rows] = self._albedo_t * np.exp(-oz * self._kd_arr)[:, None]
         tex = self._texture(cu, cv, w)
-        # z − o_z = Z·(R_wo·m)_z, at least −o_z (no point lit above the surface)
-        zz = self._affine(r_wo[2], b["z"])
-        np.multiply(zz, depth, out=zz)
-        np.maximum(zz, -oz, out=zz)
-        rng = np.multiply(depth, self._norm, out=b["range"])
+        # z − o_z = Z·(R_wo·m)_z, at least −o_z (no point lit above the surface: an eye in
+        # the water sees none)
+        zz = self._affine(r_wo[2].tolist(), b["z"])
+        cv2.multiply(zz, depth, dst=zz)
+        if not inside:
+            np.maximum(zz, -oz, out=zz)
+        rng = cv2.multiply(depth, self._norm, dst=b["range"])
         zc = max(oz, 0.0)
         att, lit, coef = b["att"], b["lit"], b["tmp"]
+        bks = [self._veil[k] * math.exp(-self._kd[k] * zc) for k in range(3)]
         if not self.color:
             direct, veil = b["direct"], b["veil"]
-            direct.fill(0.0)
-            veil.fill(sum(LUMA[k] * self._veil[k] * math.exp(-self._kd[k] * zc) for k in range(3)))
+            veil.fill(sum(bks))
             for ch in range(3):
                 # direct += luma·ρ·e^(−K·z)·e^(−c·r); veil −= luma·B·e^(−K·z_cam)·e^(−c·r)
                 cv2.exp(cv2.addWeighted(rng, -self._c[ch], zz, -self._kd[ch], 0.0, dst=lit),
                         dst=lit)  # fmt: skip
-                cv2.accumulateProduct(lit, cv2.LUT(pick, t[_LIGHT + ch : _LIGHT + ch + 1],
-                                                   dst=coef), direct)  # fmt: skip
+                cv2.LUT(pick, t[_LIGHT + ch : _LIGHT + ch + 1], dst=coef)
+                if ch == 0:
+                    cv2.multiply(lit, coef, dst=direct)
+                else:
+                    cv2.accumulateProduct(lit, coef, direct)
                 cv2.exp(np.multiply(rng, np.float32(-self._c[ch]), out=att), dst=att)
-                bk = LUMA[ch] * self._veil[ch] * math.exp(-self._kd[ch] * zc)
-                cv2.scaleAdd(att, -bk, veil, dst=veil)
+                cv2.scaleAdd(att, -bks[ch], veil, dst=veil)
             cv2.accumulateProduct(direct, tex, veil)
             return veil
         out = self._rgb
@@ -274,7 +304,7 @@ class Renderer:
             lit *= cv2.LUT(pick, t[_LIGHT + ch : _LIGHT + ch + 1], dst=coef)
             lit *= tex
             cv2.exp(np.multiply(rng, np.float32(-self._c[ch]), out=att), dst=att)
-            bk = self._veil[ch] * math.exp(-self._kd[ch] * zc)
+            bk = bks[ch]
             cv2.addWeighted(att, -bk, lit, 1.0, bk, dst=lit)  # + bk·(1 − att)
             out[..., ch] = lit
         return out
@@ -296,8 +326,7 @@ class Renderer:
         cv2.LUT(self._pick, t[_LOG_DIST : _LOG_DIST + 1], dst=tmp)  # −log2 s
         cv2.addWeighted(lod, -2.0 * _INV_LN2, tmp, 1.0, 0.0, dst=lod)
         lod += self._lod_base  # + log2(|m|²/(f·τ))
-        np.maximum(lod, 0.0, out=lod)
-        np.minimum(lod, LEVELS - 1.0, out=lod)
+        np.clip(lod, 0.0, LEVELS - 1.0, out=lod)
         np.copyto(level, lod, casting="unsafe")  # ⌊lod⌋ (lod ≥ 0)
         np.minimum(level, LEVELS - 2, out=level)
         np.subtract(lod, level, out=frac)  # the upper level's weight
@@ -341,7 +370,8 @@ class Renderer:
 
     def render_pair(self, eta: ArrayLike, seq: int) -> tuple[U8, U8]:
         """Both eyes at pose ``eta`` (the same instant), frame ``seq``'s noise."""
+        r_wo, centres = self.rig.eyes_pose(eta)
         left, right = (
-            self.to_pixels(self.radiance(eta, eye), seq, i) for i, eye in enumerate(EYES)
+            self.to_pixels(self._radiance(r_wo, centres[i]), seq, i) for i in range(len(EYES))
         )
         return left, right
