@@ -120,7 +120,7 @@ ZSTD_LEVEL: Final = 1
 
 #: compression name (as hilbridge spells it) -> (the Chunk record's name, a new compressor;
 #: one per writer: a ZstdCompressor must not be shared between threads)
-COMPRESSIONS: Final[dict[str, tuple[str, Callable[[], Callable[[bytearray], bytes]]]]] = {
+COMPRESSIONS: Final[dict[str, tuple[str, Callable[[], Callable[[bytes], bytes]]]]] = {
     "zstd": ("zstd", lambda: zstandard.ZstdCompressor(level=ZSTD_LEVEL).compress),
     "lz4": ("lz4", lambda: lz4.frame.compress),
     "none": ("", lambda: bytes),
