@@ -28,22 +28,37 @@ Target (issue 12): work p50 and p99 within 10 % of the run without, no more miss
 ``--no-camera`` and with the camera (the default bridge), each with the client above and, with
 the camera, an OpenCV client process reading the side-by-side stream with ``cv2.VideoCapture``
 (off the loop's processor, as onboard vision would run). Besides the tick's figures: the camera
-worker's CPU time per second of run, the client's, and what the client received.
+worker's CPU time per second, the client's and the recorder's, over the seconds whose ticks are
+counted (``*_cpu_pct``: the steady cost), and apart what each used before them
+(``*_startup_cpu_s``: imports, the camera's textures and noise bank, the first second), and
+what the client received.
 Target (issue 16): work p50 and p99 within 5 % of the run without, no more missed ticks.
 
 ``--camera --camera-control``: the platform's share of that cost. Each pair gets a third run,
-the *control*: ``--no-camera`` as the run without, plus a dummy process on the helper
-processor (where the worker and the client run, off the loop's; at nice 10, as the worker)
-that burns the CPU fraction the worker and the client used together in the pair's run with
-the camera: a duty-cycled busy loop, ``--control-busy-ms`` of its CPU time busy (default
-1 ms) in every busy/fraction ms of the wall clock (``control_cpu_pct``: what it burned). The
-camera's own code never runs on the loop's processor, so what the control costs the tick is
-what any work of that size on the other processor costs it (shared caches and memory
-bandwidth, the hypervisor); with/control is the camera's share beyond that.
-The busy loop only spins (its few bytes stay in its core's cache); ``--control-touch-mb M``
-makes it sweep an M MB buffer instead, for a memory traffic like the renderer's (about 10 MB
-per frame at 320x240). The table shows without / control / with, the ratios with/without,
-with/control and control/without, and the missed ticks of with − control besides.
+the *control*: ``--no-camera`` as the run without, plus a dummy process on the helper processor
+(where the worker and the client run, off the loop's; at nice 10, as the worker) that burns the
+CPU fraction the worker and the client used together (steady, as above) in the pair's run with
+the camera: a duty-cycled busy loop, ``--control-busy-ms`` of its CPU time busy (default 1 ms)
+in every busy/fraction ms of the wall clock (``control_cpu_pct``: what it burned over the
+counted seconds). The camera's own code never runs on the loop's processor, so what the control
+costs the tick is what any work of that size on the other processor costs it (shared caches and
+memory bandwidth, the hypervisor); with/control is the camera's share beyond that. The busy
+loop only spins (its few bytes stay in its core's cache); ``--control-touch-mb M`` makes it
+sweep an M MB buffer instead (a 256 KiB slice at a time, so that a spell keeps its length), for
+a memory traffic like the renderer's (about 10 MB per frame at 320x240). The table shows
+without / control / with, the ratios with/without, with/control and control/without, and the
+missed ticks of with − control besides.
+
+``--control-experiment [--experiment-pct 10]``: what the platform charges the loop for when
+a process works on the other processor: its CPU time, its wake-ups, or its memory traffic.
+Rounds (``--pairs``) of five runs of the bridge without the camera, interleaved: alone, and
+beside the control's dummy process burning x = ``--experiment-pct`` % of a core in 1 ms spells
+(A, 100 wake-ups a second at 10 %), x in 10 ms spells (B: the same CPU, a tenth of the
+wake-ups), x/10 in 0.1 ms spells (C: A's wake-ups, a tenth of its CPU), and A sweeping a
+64 MB buffer, twice the last-level cache (D: A's CPU and wake-ups, memory traffic). The
+medians and ratios to the run alone, then the contrasts: CPU time if B ≈ A and C ≈ alone,
+wake-ups if C ≈ A and B ≈ alone, memory traffic if D is well above A. ``--pairs 3 --seconds 25``
+takes about 8 minutes.
 
 ``--baseline DIR``: a speed guard. The same pairs, the "without" runs being another commit's
 work tree (``git worktree add DIR <commit>``) run on this interpreter (``PYTHONPATH=DIR``),
@@ -231,19 +246,22 @@ CAMERA_CLIENT = textwrap.dedent("""
 BURNER = textwrap.dedent("""
     import sys, time
     fraction, busy_s, seconds, touch_mb = (float(a) for a in sys.argv[1:5])
-    period_s = busy_s / max(fraction, 1e-3)
-    buf = None
-    if touch_mb > 0:
+    period_s = busy_s / max(fraction, 1e-4)
+    slices = []
+    if touch_mb > 0:  # the buffer swept 256 KiB at a time, in turn: a spell stays busy_s long
         import numpy as np
         buf = np.zeros(int(touch_mb * (1 << 20)) // 8)
+        slices = [buf[i : i + 32768] for i in range(0, buf.size, 32768)]
+    k = 0
     t0 = next_start = time.monotonic()
     while time.monotonic() - t0 < seconds:
         # busy for busy_s of this thread's CPU time (not of the wall clock: on a loaded
         # processor a spell by the wall clock would burn less than asked)
         until, give_up = time.thread_time() + busy_s, time.monotonic() + 20 * busy_s
         while time.thread_time() < until and time.monotonic() < give_up:
-            if buf is not None:
-                buf += 1.0  # one sweep of the buffer, read and written
+            if slices:
+                slices[k % len(slices)] += 1.0  # read and written: memory traffic
+                k += 1
         next_start = max(next_start + period_s, time.monotonic() - period_s)  # no catching up
         time.sleep(max(0.0, next_start - time.monotonic()))
 """)
@@ -256,6 +274,38 @@ def cpu_seconds(pid: int) -> float:
     except OSError:
         return 0.0
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+class CpuTrace:
+    """The CPU time of some processes sampled against the wall clock (``time.time_ns``, the
+    clock of /runtime/ticks' publish_time), so that a run's figures take the CPU of the
+    seconds whose ticks are counted, not of the helpers' start-up."""
+
+    def __init__(self) -> None:
+        self.samples: dict[str, list[tuple[int, float]]] = defaultdict(list)
+
+    def sample(self, name: str, pid: int | None) -> None:
+        if pid is None:
+            return
+        cpu, now = cpu_seconds(pid), time.time_ns()
+        if cpu > 0.0 or not self.samples[name]:  # 0: gone (a process that used none is new)
+            self.samples[name].append((now, cpu))
+
+    def at(self, name: str, t_ns: int) -> float:
+        """CPU seconds by wall time ``t_ns``, interpolated between the samples around it."""
+        got = self.samples.get(name)
+        if not got:
+            return 0.0
+        for (ta, ca), (tb, cb) in itertools.pairwise(got):
+            if ta <= t_ns <= tb:
+                return ca + (cb - ca) * (t_ns - ta) / max(1, tb - ta)
+        return got[0][1] if t_ns < got[0][0] else got[-1][1]
+
+    def pct(self, name: str, t0_ns: int, t1_ns: int) -> float:
+        """% of a core between two wall times."""
+        return (
+            100 * (self.at(name, t1_ns) - self.at(name, t0_ns)) / max(1e-9, (t1_ns - t0_ns) / 1e9)
+        )
 
 
 def child_pid(pid: int, module: str) -> int | None:
@@ -307,10 +357,20 @@ def start_bridge(
 
 
 def compare_run(
-    args: argparse.Namespace, tmp: Path, kind: str, on: bool, burn: float | None = None
+    args: argparse.Namespace,
+    tmp: Path,
+    kind: str,
+    on: bool,
+    burn: tuple[float, float, float] | None = None,
 ) -> dict[str, float]:
-    """One run of a comparison (module docstring); its figures. ``burn``: the control's CPU
-    fraction for a dummy process on the helper processor (``--camera-control``)."""
+    """One run of a comparison (module docstring); its figures. ``burn``: the control's dummy
+    process on the helper processor, (CPU fraction, busy spell ms, MB swept) (``--camera-control``,
+    ``--control-experiment``).
+
+    The helpers' CPU (``*_cpu_pct``) is taken over the seconds whose ticks are counted (the
+    /runtime/ticks list without its first and last second), by the wall clock those summaries
+    were published at; what a helper used before that window (its start-up: imports, the
+    camera's textures and noise bank, and the first second) is ``*_startup_cpu_s``."""
     # --baseline: the "without" runs are the other checkout's code, on this interpreter
     code = args.baseline if kind == "baseline" and not on else REPO
     env = {**os.environ, "PYTHONPATH": str(code)}
@@ -349,18 +409,21 @@ def compare_run(
         )
     burner = None
     if burn is not None:
-        busy_s = getattr(args, "control_busy_ms", 1.0) / 1e3
-        touch = getattr(args, "control_touch_mb", 0.0)
-        burn_args = (burn, busy_s, args.seconds + 4, touch)
+        fraction, busy_ms, touch_mb = burn
+        burn_args = (fraction, busy_ms / 1e3, args.seconds + 4, touch_mb)
         burner = subprocess.Popen(
             [sys.executable, "-c", BURNER, *map(str, burn_args)],
             env=env,
             preexec_fn=helper_preexec(pin),
         )
-    rec = child_pid(emu.pid, "hilbridge.log.sink")
-    cam = child_pid(emu.pid, "hilbridge.vision.worker")
-    rec_cpu = cam_cpu = watch_cpu = burn_cpu = 0.0
-    t0 = time.monotonic()
+    helpers = {
+        "recorder": child_pid(emu.pid, "hilbridge.log.sink"),
+        "camera": child_pid(emu.pid, "hilbridge.vision.worker"),
+        "client": watcher.pid if watcher else None,
+        "control": burner.pid if burner else None,
+    }
+    trace = CpuTrace()
+    start = time.monotonic()
     client = subprocess.Popen(
         [sys.executable, "-c", CLIENT, str(ep_file), str(args.seconds)],
         env=env,
@@ -368,18 +431,19 @@ def compare_run(
         preexec_fn=pin,
     )
     while emu.poll() is None:  # the helpers' CPU time, up to just before they end
-        rec_cpu = max(rec_cpu, cpu_seconds(rec)) if rec else 0.0
-        cam_cpu = max(cam_cpu, cpu_seconds(cam)) if cam else 0.0
-        watch_cpu = max(watch_cpu, cpu_seconds(watcher.pid)) if watcher else 0.0
-        burn_cpu = max(burn_cpu, cpu_seconds(burner.pid)) if burner else 0.0
+        for name, pid in helpers.items():
+            trace.sample(name, pid)
         time.sleep(0.5)
-    wall = time.monotonic() - t0
+    run_wall = time.monotonic() - start
     client.wait()
     if burner is not None:
         burner.kill()
         burner.wait()
     received = json.loads(watcher.communicate(timeout=60)[0] or "{}") if watcher else {}
-    ticks = [m.data for m in open_log(mcap).iter_messages(["/runtime/ticks"])][1:-1]
+    every = list(open_log(mcap).iter_messages(["/runtime/ticks"]))
+    ticks = [m.data for m in every][1:-1]
+    # the counted seconds: from the end of the first second to the end of the last kept one
+    t0_ns, t1_ns = every[0].publish_time_ns, every[-2].publish_time_ns
     figures = {
         "work_p50_us": statistics.median(t["work_p50_ns"] for t in ticks) / 1e3,
         "work_p99_us": statistics.median(t["work_p99_ns"] for t in ticks) / 1e3,
@@ -387,19 +451,20 @@ def compare_run(
         "lateness_p99_us": statistics.median(t["lateness_p99_ns"] for t in ticks) / 1e3,
         "missed": float(ticks[-1]["missed_total"]) if ticks else 0.0,
         "overruns": float(sum(t["overruns"] for t in ticks)),
-        "recorder_cpu_pct": 100 * rec_cpu / wall,
     }
     # missed ticks per second (the cumulative count's steps): the runs' spread is judged on them
     totals = [0, *(t["missed_total"] for t in ticks)]
     per_second[id(figures)] = [b - a for a, b in itertools.pairwise(totals)][1:]
+    names = ["recorder", *(["camera", "client"] if kind == "camera" and on else [])]
+    names += ["control"] if burner is not None else []
+    for name in names:
+        figures[f"{name}_cpu_pct"] = trace.pct(name, t0_ns, t1_ns)
+    for name in names:
+        figures[f"{name}_startup_cpu_s"] = trace.at(name, t0_ns)
     if kind == "foxglove":
-        figures["live_msgs_per_s"] = received.get("messages", 0) / wall
-    elif kind == "camera":
-        figures["camera_cpu_pct"] = 100 * cam_cpu / wall
-        figures["client_cpu_pct"] = 100 * watch_cpu / wall
-        figures["client_frames_per_s"] = received.get("frames", 0) / wall
-    if burner is not None:
-        figures["control_cpu_pct"] = 100 * burn_cpu / wall
+        figures["live_msgs_per_s"] = received.get("messages", 0) / run_wall
+    elif kind == "camera" and on:
+        figures["client_frames_per_s"] = received.get("frames", 0) / run_wall
     return figures
 
 
@@ -441,6 +506,9 @@ def missed_difference(
         ]
 
     a, b = blocks(without), blocks(with_)
+    if not a or not b:  # runs shorter than a block (a functional check): no interval
+        nan = float("nan")
+        return nan, nan, nan
     per_min = 60 / BLOCK_S
     point = (statistics.fmean(b) - statistics.fmean(a)) * per_min
     diffs = sorted(
@@ -466,7 +534,8 @@ def compare(args: argparse.Namespace, kind: str, tolerance: float) -> None:
             burn = None
             if mode == "control":  # what the worker and the client used in this pair's run
                 last = runs["with"][-1]
-                burn = (last["camera_cpu_pct"] + last["client_cpu_pct"]) / 100
+                fraction = (last["camera_cpu_pct"] + last["client_cpu_pct"]) / 100
+                burn = (fraction, args.control_busy_ms, args.control_touch_mb)
             r = compare_run(
                 args, tmp / f"{i}{kind if mode == 'with' else mode}", kind, mode == "with", burn
             )
@@ -524,6 +593,78 @@ def compare(args: argparse.Namespace, kind: str, tolerance: float) -> None:
             f"{100 * tolerance:.0f} %: {'yes' if beyond else 'no'}; missed ticks not "
             f"significantly more: {'yes' if lows[('with', 'control')] <= 0 else 'no'}"
         )
+
+
+#: --control-experiment: (label, CPU fraction as a multiple of --experiment-pct, busy spell ms,
+#: MB swept) of each mode; None: the run without. A, B and D burn the same CPU; A and C wake
+#: as often (100 times a second at 10 %); D sweeps a buffer larger than the caches.
+EXPERIMENT: tuple[tuple[str, tuple[float, float, float] | None], ...] = (
+    ("without", None),
+    ("A: x in 1 ms spells", (1.0, 1.0, 0.0)),
+    ("B: x in 10 ms spells", (1.0, 10.0, 0.0)),
+    ("C: x/10 in 0.1 ms", (0.1, 0.1, 0.0)),
+    ("D: A sweeping 64 MB", (1.0, 1.0, 64.0)),
+)
+
+
+def control_experiment(args: argparse.Namespace) -> None:
+    """What the platform charges the loop for when another process works on the helper
+    processor: its CPU time, its wake-ups or its memory traffic (module docstring). Rounds of
+    the bridge without the camera, alone and beside the dummy process of each EXPERIMENT
+    mode, interleaved; medians and ratios to the run alone, and the three contrasts."""
+    tmp = Path(args.out or tempfile.mkdtemp(prefix="hilbridge-bench-control-"))
+    x = args.experiment_pct / 100
+    runs: dict[str, list[dict[str, float]]] = {label: [] for label, _ in EXPERIMENT}
+    for i in range(args.pairs):
+        for j, (label, mode) in enumerate(EXPERIMENT):
+            burn = None if mode is None else (mode[0] * x, mode[1], mode[2])
+            r = compare_run(args, tmp / f"{i}m{j}", "camera", False, burn)
+            runs[label].append(r)
+            print(
+                f"round {i + 1} {label:22s}: " + ", ".join(f"{k} {v:.1f}" for k, v in r.items()),
+                flush=True,
+            )
+    keys = ["work_p50_us", "work_p99_us", "missed", "control_cpu_pct"]
+    med = {
+        m: {k: statistics.median(r.get(k, 0.0) for r in rs) for k in keys} for m, rs in runs.items()
+    }
+    print(
+        f"\nmedian of {args.pairs} rounds of {args.seconds:.0f} s each, x = "
+        f"{args.experiment_pct:g} % of a core (the ratio: to the run without)"
+    )
+    print(
+        f"{'':24s}"
+        + "".join(f" {k:>16s}" for k in keys)
+        + f" {'p50 ratio':>10s} {'p99 ratio':>10s}"
+    )
+    base = med["without"]
+    for m, f in med.items():
+        row = "".join(f" {f[k]:16.1f}" for k in keys)
+        row += "".join(f" {f[k] / base[k]:10.3f}" for k in ("work_p50_us", "work_p99_us"))
+        print(f"{m:24s}{row}")
+    for a, b in [(label, "without") for label, _ in EXPERIMENT[1:]]:
+        point, lo, hi = missed_difference(
+            [per_second[id(r)] for r in runs[b]], [per_second[id(r)] for r in runs[a]]
+        )
+        print(
+            f"missed ticks per minute, {a} − {b}: {point:+.1f} "
+            f"(95 % interval {lo:+.1f} to {hi:+.1f})"
+        )
+
+    def excess(label: str) -> float:  # the work p50 added over the run without, µs
+        return med[label]["work_p50_us"] - base["work_p50_us"]
+
+    a, b, c, d = (label for label, _ in EXPERIMENT[1:])
+    print(
+        "contrasts of the work p50 added (µs): same CPU, 10x fewer wake-ups (B vs A) "
+        f"{excess(b):+.1f} vs {excess(a):+.1f}; same wake-ups, a tenth of the CPU (C vs A) "
+        f"{excess(c):+.1f} vs {excess(a):+.1f}; same CPU and wake-ups, memory swept (D vs A) "
+        f"{excess(d):+.1f} vs {excess(a):+.1f}"
+    )
+    print(
+        "reading: the platform charges CPU time if B ≈ A and C ≈ 0; wake-ups if C ≈ A and "
+        "B ≈ 0; memory traffic if D ≫ A (each within the runs' spread: compare the rounds)"
+    )
 
 
 def poisson_interval(k: int) -> tuple[float, float]:
@@ -848,6 +989,18 @@ def main() -> None:
         help="--camera-control: sweep a buffer of this size while busy (0: spin)",
     )
     ap.add_argument(
+        "--control-experiment",
+        action="store_true",
+        help="what the platform charges for: rounds of the bridge without the camera, alone and "
+        "beside a dummy process of each kind on the helper processor (module docstring)",
+    )
+    ap.add_argument(
+        "--experiment-pct",
+        type=float,
+        default=10.0,
+        help="--control-experiment: the CPU of modes A, B and D (%% of a core)",
+    )
+    ap.add_argument(
         "--against-platform",
         action="store_true",
         help="alternate windows of the bridge and of bench_platform's probe (module docstring)",
@@ -870,6 +1023,9 @@ def main() -> None:
     args = ap.parse_args()
     if args.against_platform:
         against_platform(args)
+        return
+    if args.control_experiment:
+        control_experiment(args)
         return
     if args.foxglove:
         compare(args, "foxglove", 0.10)
