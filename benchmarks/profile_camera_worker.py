@@ -97,6 +97,22 @@ def thread_cpu(pid: int) -> dict[int, float]:
     return out
 
 
+def wakeups(pid: int) -> int:
+    """Voluntary context switches of every thread of ``pid`` so far (each a sleep ended by a
+    wake-up: a timer, a pipe, a socket), threads that ended included (/proc/PID/status sums
+    the live ones; /proc/PID/task/*/status each)."""
+    total = 0
+    for tid in os.listdir(f"/proc/{pid}/task"):
+        try:
+            text = Path(f"/proc/{pid}/task/{tid}/status").read_text()
+        except OSError:
+            continue
+        for line in text.splitlines():
+            if line.startswith("voluntary_ctxt_switches"):
+                total += int(line.split()[1])
+    return total
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=30.0)
@@ -150,7 +166,7 @@ def main() -> None:
         clients = [subprocess.Popen(client, preexec_fn=helpers) for _ in range(args.clients)]
         time.sleep(2.0)  # the clients connect
         period_s = spec.period_ns / 1e9
-        before, t0 = thread_cpu(proc.pid), time.monotonic()
+        before, woke, t0 = thread_cpu(proc.pid), wakeups(proc.pid), time.monotonic()
         k = 0
         while (now := time.monotonic()) - t0 < args.seconds:
             due = t0 + k * period_s
@@ -162,6 +178,7 @@ def main() -> None:
             proc.stdin.flush()
             k += 1
         after, wall = thread_cpu(proc.pid), time.monotonic() - t0
+        woke = wakeups(proc.pid) - woke
         proc.stdin.close()
         closed: dict[str, Any] = {}
         for line in proc.stdout:  # status lines, then the closing counters
@@ -179,7 +196,8 @@ def main() -> None:
             f"{args.clients} client(s) on /{args.stream}.mjpg; CPU {100 * total / wall:.1f} % "
             f"of a core (main thread {100 * main_thread / wall:.1f} %, other threads "
             f"{100 * (total - main_thread) / wall:.1f} %), {1e3 * total / max(k, 1):.2f} ms "
-            "per frame"
+            f"per frame; {woke / max(k, 1):.1f} wake-ups per frame (voluntary context switches, "
+            "all threads)"
         )
         parts = closed.get("streams", {}).get(args.stream, {}).get("parts", 0)
         print(

@@ -97,6 +97,10 @@ class SideLink:
             cid, log_time_ns, foxglove_log(log_time_ns, level, message, name), time.time_ns()
         )
 
+    def fileno(self) -> int:
+        """The pipe's write end (to wait until it takes more, when :attr:`backlog` is not 0)."""
+        return self._fd
+
     @property
     def backlog(self) -> int:
         """Bytes waiting for the pipe."""

@@ -43,6 +43,8 @@ BOUNDARY: Final = "hilbridgeframe"
 CONTENT_TYPE: Final = f"multipart/x-mixed-replace; boundary={BOUNDARY}"
 SEQUENCE_HEADER: Final = "X-Frame-Sequence"
 MODEL_TIME_HEADER: Final = "X-Model-Time-Ns"
+#: the accept loop's select timeout (s): a fallback only, close() wakes it by connecting
+_ACCEPT_POLL_S: Final = 2.0
 #: the smallest send buffer a stream's socket gets (bytes; see _Handler._bound_send_buffer)
 _MIN_SEND_BUFFER: Final = 16 * 1024
 
@@ -364,7 +366,9 @@ class MjpegServer:
         self.port = int(self._server.server_address[1])
         self._thread = threading.Thread(
             target=self._server.serve_forever,
-            kwargs={"poll_interval": 0.05},  # how long close() waits for the loop to see it
+            # the accept loop sleeps until a client connects (close() wakes it with one of its
+            # own): no timer wakes the worker 20 times a second
+            kwargs={"poll_interval": _ACCEPT_POLL_S},
             name="mjpeg",
             daemon=True,
         )
@@ -372,6 +376,12 @@ class MjpegServer:
 
     def start(self) -> None:
         self._thread.start()
+
+    def _wake_accept_loop(self) -> None:
+        """Connect to the server and hang up at once: its select returns."""
+        host = {"0.0.0.0": "127.0.0.1", "::": "::1", "": "127.0.0.1"}.get(self.host, self.host)
+        with contextlib.suppress(OSError), socket.create_connection((host, self.port), 0.5):
+            pass
 
     def url(self, path: str) -> str:
         host = f"[{self.host}]" if ":" in self.host else self.host
@@ -384,7 +394,11 @@ class MjpegServer:
         self._closed = True
         self.hub.close()
         if self._thread.is_alive():
-            self._server.shutdown()
+            stopper = threading.Thread(target=self._server.shutdown, daemon=True)
+            stopper.start()
+            while stopper.is_alive():  # until the loop has seen the request after a wake
+                self._wake_accept_loop()
+                stopper.join(0.02)
         for conn in list(self._server.active):  # a client's thread blocked in a send ends
             with contextlib.suppress(OSError):
                 conn.shutdown(socket.SHUT_RDWR)

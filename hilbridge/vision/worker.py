@@ -209,9 +209,14 @@ class Worker:
         os.set_blocking(self.pose_fd, False)
         last_status = time.monotonic()
         noted = False
+        link = self.link
         while not self._stop:
+            # one wake per frame: the poses, and the recorder's pipe only while records wait
+            # for it; the timeout only brings the status lines of a camera fed no poses
+            wait_out = [link.fileno()] if link is not None and link.backlog else []
             try:
-                ready, _, _ = select.select([self.pose_fd], [], [], 0.2)
+                ready, _, _ = select.select([self.pose_fd], wait_out, [], STATUS_INTERVAL_S)
+                # (a writable pipe is pumped below)
             except InterruptedError:
                 continue
             poses: list[PoseRecord] = []
@@ -237,8 +242,8 @@ class Worker:
                     self.errors += 1
                     if self.errors <= 10:
                         print(f"hilbridge camera: frame {poses[-1].seq}: {exc!r}", file=sys.stderr)
-            if self.link is not None:
-                self.link.pump()
+            if link is not None:
+                link.pump()
             if time.monotonic() - last_status >= STATUS_INTERVAL_S:
                 out.write({"status": self.counters()})
                 last_status = time.monotonic()
