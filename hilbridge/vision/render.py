@@ -82,9 +82,10 @@ MAX_PLANES: Final = 256 >> _LEVEL_BITS
 _CULL_GRID: Final = (8, 6)
 # rows of the tables read per pixel with cv2.LUT (index j·8 + L → value): per frame, −log2 of
 # plane j's distance and its light ρ_k·e^(−K_k·o_z) (times luma_k for a mono camera); fixed,
-# the level's scale 2^−L and the read's x and y offsets (TextureAtlas)
-_LOG_DIST, _LIGHT, _SCALE, _X0, _Y0 = 0, 1, 4, 5, 6
-_ROWS: Final = 7
+# the level's scale 2^−L and the read's y offset (TextureAtlas; its x offset is a function
+# of the scale alone, two scalar passes instead of a table)
+_LOG_DIST, _LIGHT, _SCALE, _Y0 = 0, 1, 4, 5
+_ROWS: Final = 6
 _INV_LN2: Final = 1.0 / math.log(2.0)
 # the work arrays, each name an array of its own or another's that is dead by then: a frame
 # streams fewer distinct megabytes through the caches (after the texture read, its
@@ -180,9 +181,10 @@ class Renderer:
                 i = (j << _LEVEL_BITS) + level
                 s = 2.0**-level
                 self._tables[_SCALE, i] = s
-                self._tables[_X0, i] = s * (0.5 - 2.0 * kappa) + 2.0 * kappa + 0.5
                 self._tables[_Y0, i] = s * (0.5 + j * d) + 0.5
         self._x_up = np.float32(kappa + 0.25)
+        self._u_shift = 0.5 - 2.0 * kappa
+        self._x_level = 2.0 * kappa + 0.5
         # lod = log2(|m|²/(f·τ)) − 2·log2 w − log2 s: the first term per pixel, once
         self._lod_base = (np.log2(norm2) - math.log2(self._f * TEXEL_M)).astype(np.float32)
         shape = self.shape
@@ -265,7 +267,7 @@ class Renderer:
         depth = np.divide(1.0, w, out=b["depth"])
         cv2.multiply(cu, depth, dst=cu)
         cv2.multiply(cv, depth, dst=cv)
-        self._wrap(cu)
+        self._wrap(cu, self._u_shift)  # c_u + ½ − 2κ: the level's x is then s·c_u' + 2κ + ½
         self._wrap(cv)
         # the per-frame table rows: −log2 s per plane and its light (ρ_k·e^(−K_k·o_z))
         oz = float(o[2])
@@ -309,11 +311,14 @@ class Renderer:
             out[..., ch] = lit
         return out
 
-    def _wrap(self, c: F32) -> None:
-        """c − ⌊c/P⌋·P in place: texel coordinates into one period."""
+    def _wrap(self, c: F32, shift: float = 0.0) -> None:
+        """c − ⌊c/P⌋·P + shift in place: texel coordinates into one period (and shifted)."""
         tmp = np.multiply(c, np.float32(1.0 / self._period), out=self._b["tmp"])
         np.floor(tmp, out=tmp)
-        cv2.scaleAdd(tmp, -self._period, c, dst=c)
+        if shift:
+            cv2.addWeighted(tmp, -self._period, c, 1.0, shift, dst=c)
+        else:
+            cv2.scaleAdd(tmp, -self._period, c, dst=c)
 
     def _texture(self, cu: F32, cv: F32, w: F32) -> F32:
         """Trilinear read of the atlas at level-0 texel coordinates (cu, cv) of each pixel's
@@ -328,14 +333,15 @@ class Renderer:
         lod += self._lod_base  # + log2(|m|²/(f·τ))
         np.clip(lod, 0.0, LEVELS - 1.0, out=lod)
         np.copyto(level, lod, casting="unsafe")  # ⌊lod⌋ (lod ≥ 0)
-        np.minimum(level, LEVELS - 2, out=level)
+        cv2.min(level, LEVELS - 2, dst=level)  # (numpy's, with a scalar: 10x slower)
         np.subtract(lod, level, out=frac)  # the upper level's weight
         cv2.add(self._pick, level, dst=index)  # j·8 + L
         cv2.LUT(index, t[_SCALE : _SCALE + 1], dst=scale)
         mx, my = b["mx"], b["my"]
-        # level L at x = s·c_u + x0(L), y = s·c_v + y0(j, L) (TextureAtlas)
-        cv2.LUT(index, t[_X0 : _X0 + 1], dst=mx)
-        cv2.accumulateProduct(cu, scale, mx)
+        # level L at x = s·(c_u + ½ − 2κ) + 2κ + ½ (the shift of c_u made by _wrap),
+        # y = s·c_v + y0(j, L) (TextureAtlas)
+        cv2.multiply(cu, scale, dst=mx)
+        cv2.add(mx, self._x_level, dst=mx)
         cv2.LUT(index, t[_Y0 : _Y0 + 1], dst=my)
         cv2.accumulateProduct(cv, scale, my)
         image = self.atlas.image
