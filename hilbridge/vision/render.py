@@ -100,6 +100,8 @@ _ALIASES = {
     "lit": "my",
     "direct": "lod",
     "veil": "upper",
+    "lit1": "frac",  # frac is dead once the texture is read
+    "lit2": "depth",  # depth is dead once the range is made
 }
 
 
@@ -193,7 +195,9 @@ class Renderer:
         self._pick = np.empty(shape, dtype=np.uint8)
         self._level = np.empty(shape, dtype=np.uint8)
         self._index = np.empty(shape, dtype=np.uint8)
-        self._mask = np.empty(shape, dtype=np.uint8)
+        #: the plane loop's masks, one per plane after the first that a frame sees (where it is
+        #: nearer than those before it): a mono camera's light is chosen with them again
+        self._masks: list[U8] = []
         self._step = np.empty(shape, dtype=np.uint8)
         self._rgb = np.empty((*shape, 3), dtype=np.float32) if self.color else self._b["tmp"]
         sigma = self.profile.noise_sigma_dn
@@ -229,7 +233,7 @@ class Renderer:
 
     def _radiance(self, r_wo: NDArray[np.float64], o: NDArray[np.float64]) -> F32:
         """:meth:`radiance` of the eye at ``o`` turned by ``r_wo`` (optical → NED)."""
-        b, pick, mask, step, t = self._b, self._pick, self._mask, self._step, self._tables
+        b, pick, step, t = self._b, self._pick, self._step, self._tables
         s = self._normals @ o + self._offsets
         inside = float(s.min()) >= MIN_CLEARANCE_M
         np.maximum(s, MIN_CLEARANCE_M, out=s)
@@ -255,7 +259,10 @@ class Renderer:
             pick.fill(j << _LEVEL_BITS)
             # seen is ascending, so j·8 exceeds every index in pick so far: max(pick, mask & j·8)
             # is j·8 where the plane is nearer and pick elsewhere
-            for j in seen[1:]:
+            for i, j in enumerate(seen[1:]):
+                if i == len(self._masks):
+                    self._masks.append(np.empty(self.shape, dtype=np.uint8))
+                mask = self._masks[i]
                 self._affine(gl[j], tmp)
                 cv2.compare(tmp, w, cv2.CMP_GT, dst=mask)
                 cv2.max(w, tmp, dst=w)
@@ -285,19 +292,21 @@ class Renderer:
         att, lit, coef = b["att"], b["lit"], b["tmp"]
         bks = [self._veil[k] * math.exp(-self._kd[k] * zc) for k in range(3)]
         if not self.color:
-            direct, veil = b["direct"], b["veil"]
+            direct, veil, lits = b["direct"], b["veil"], (lit, b["lit1"], b["lit2"])
             veil.fill(sum(bks))
             for ch in range(3):
-                # direct += luma·ρ·e^(−K·z)·e^(−c·r); veil −= luma·B·e^(−K·z_cam)·e^(−c·r)
-                cv2.exp(cv2.addWeighted(rng, -self._c[ch], zz, -self._kd[ch], 0.0, dst=lit),
-                        dst=lit)  # fmt: skip
-                cv2.LUT(pick, t[_LIGHT + ch : _LIGHT + ch + 1], dst=coef)
-                if ch == 0:
-                    cv2.multiply(lit, coef, dst=direct)
-                else:
-                    cv2.accumulateProduct(lit, coef, direct)
+                # lit_k = e^(−K_k·(z − o_z))·e^(−c_k·r); veil −= luma·B·e^(−K·z_cam)·e^(−c·r)
+                cv2.exp(cv2.addWeighted(rng, -self._c[ch], zz, -self._kd[ch], 0.0,
+                                        dst=lits[ch]), dst=lits[ch])  # fmt: skip
                 cv2.exp(np.multiply(rng, np.float32(-self._c[ch]), out=att), dst=att)
                 cv2.scaleAdd(att, -bks[ch], veil, dst=veil)
+            # direct = Σ_k luma·ρ_k·e^(−K_k·o_z)·lit_k of the pixel's plane: each seen plane's
+            # sum by scalars, chosen with the plane loop's masks in its order (where pick
+            # has that plane), instead of three per-pixel table reads
+            light = t[_LIGHT : _LIGHT + 3, self._rows]
+            self._plane_light(lits, light[:, seen[0] if seen else 0], direct)
+            for j, mask in zip(seen[1:], self._masks, strict=False):
+                cv2.copyTo(self._plane_light(lits, light[:, j], coef), mask, direct)
             cv2.accumulateProduct(direct, tex, veil)
             return veil
         out = self._rgb
@@ -309,6 +318,14 @@ class Renderer:
             bk = bks[ch]
             cv2.addWeighted(att, -bk, lit, 1.0, bk, dst=lit)  # + bk·(1 − att)
             out[..., ch] = lit
+        return out
+
+    @staticmethod
+    def _plane_light(lits: tuple[F32, F32, F32], coef: NDArray[np.float32], out: F32) -> F32:
+        """Σ_k coef_k·lit_k into ``out``."""
+        np.multiply(lits[0], coef[0], out=out)
+        cv2.scaleAdd(lits[1], float(coef[1]), out, dst=out)
+        cv2.scaleAdd(lits[2], float(coef[2]), out, dst=out)
         return out
 
     def _wrap(self, c: F32, shift: float = 0.0) -> None:
