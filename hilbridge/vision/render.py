@@ -80,12 +80,12 @@ _LEVEL_BITS: Final = 3
 MAX_PLANES: Final = 256 >> _LEVEL_BITS
 #: cells (across, down) of the grid that culls the planes hidden behind others
 _CULL_GRID: Final = (8, 6)
-# rows of the tables read per pixel with cv2.LUT (index j·8 + L → value): per frame, −log2 of
-# plane j's distance and its light ρ_k·e^(−K_k·o_z) (times luma_k for a mono camera); fixed,
+# rows of the tables read per pixel with cv2.LUT (index j·8 + L → value): per frame, plane j's
+# light ρ_k·e^(−K_k·o_z) (an RGB camera's; a mono camera's is chosen by masks); fixed,
 # the level's scale 2^−L and the read's y offset (TextureAtlas; its x offset is a function
 # of the scale alone, two scalar passes instead of a table)
-_LOG_DIST, _LIGHT, _SCALE, _Y0 = 0, 1, 4, 5
-_ROWS: Final = 6
+_LIGHT, _SCALE, _Y0 = 0, 3, 4
+_ROWS: Final = 5
 _INV_LN2: Final = 1.0 / math.log(2.0)
 # the work arrays, each name an array of its own or another's that is dead by then: a frame
 # streams fewer distinct megabytes through the caches (after the texture read, its
@@ -276,11 +276,10 @@ class Renderer:
         cv2.multiply(cv, depth, dst=cv)
         self._wrap(cu, self._u_shift)  # c_u + ½ − 2κ: the level's x is then s·c_u' + 2κ + ½
         self._wrap(cv)
-        # the per-frame table rows: −log2 s per plane and its light (ρ_k·e^(−K_k·o_z))
+        # the per-frame table rows: each plane's light (ρ_k·e^(−K_k·o_z))
         oz = float(o[2])
-        t[_LOG_DIST, self._rows] = -np.log2(s)
         t[_LIGHT : _LIGHT + 3, self._rows] = self._albedo_t * np.exp(-oz * self._kd_arr)[:, None]
-        tex = self._texture(cu, cv, w)
+        tex = self._texture(cu, cv, w, seen, (-np.log2(s)).tolist())
         # z − o_z = Z·(R_wo·m)_z, at least −o_z (no point lit above the surface: an eye in
         # the water sees none)
         zz = self._affine(r_wo[2].tolist(), b["z"])
@@ -337,17 +336,22 @@ class Renderer:
         else:
             cv2.scaleAdd(tmp, -self._period, c, dst=c)
 
-    def _texture(self, cu: F32, cv: F32, w: F32) -> F32:
+    def _texture(self, cu: F32, cv: F32, w: F32, seen: list[int], neg_log2_s: list[float]) -> F32:
         """Trilinear read of the atlas at level-0 texel coordinates (cu, cv) of each pixel's
         plane: the levels L and L + 1 around lod = log2(|m|²/(f·w²·s)/τ) (the footprint, module
-        docstring), each with one ``cv2.remap``."""
+        docstring), each with one ``cv2.remap``. ``seen``: the planes the plane loop took, in
+        its order; ``neg_log2_s``: −log2 of each plane's distance."""
         b, t = self._b, self._tables
+        first = seen[0] if seen else 0
         lod, frac, scale, tmp = b["lod"], b["frac"], b["scale"], b["tmp"]
         level, index = self._level, self._index
-        cv2.log(w, dst=lod)
-        cv2.LUT(self._pick, t[_LOG_DIST : _LOG_DIST + 1], dst=tmp)  # −log2 s
-        cv2.addWeighted(lod, -2.0 * _INV_LN2, tmp, 1.0, 0.0, dst=lod)
-        lod += self._lod_base  # + log2(|m|²/(f·τ))
+        # lod = log2(|m|²/(f·τ)) − 2·log2 w − log2 s, the last per plane: each seen plane's
+        # image by a scalar, chosen with the plane loop's masks (as pick is)
+        log_w = cv2.log(w, dst=tmp)
+        cv2.addWeighted(log_w, -2.0 * _INV_LN2, self._lod_base, 1.0, neg_log2_s[first], dst=lod)
+        for j, mask in zip(seen[1:], self._masks, strict=False):
+            cv2.addWeighted(log_w, -2.0 * _INV_LN2, self._lod_base, 1.0, neg_log2_s[j], dst=frac)
+            cv2.copyTo(frac, mask, lod)
         np.clip(lod, 0.0, LEVELS - 1.0, out=lod)
         np.copyto(level, lod, casting="unsafe")  # ⌊lod⌋ (lod ≥ 0)
         cv2.min(level, LEVELS - 2, dst=level)  # (numpy's, with a scalar: 10x slower)
