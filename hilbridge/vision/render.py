@@ -80,11 +80,12 @@ _LEVEL_BITS: Final = 3
 MAX_PLANES: Final = 256 >> _LEVEL_BITS
 #: cells (across, down) of the grid that culls the planes hidden behind others
 _CULL_GRID: Final = (8, 6)
-# rows of the tables read per pixel with cv2.LUT (index j·8 + L → value): per frame, −log2 of
-# plane j's distance and its light ρ_k·e^(−K_k·o_z) (times luma_k for a mono camera); fixed,
-# the level's scale 2^−L and the read's x and y offsets (TextureAtlas)
-_LOG_DIST, _LIGHT, _SCALE, _X0, _Y0 = 0, 1, 4, 5, 6
-_ROWS: Final = 7
+# rows of the tables read per pixel with cv2.LUT (index j·8 + L → value): per frame, plane j's
+# light ρ_k·e^(−K_k·o_z) (an RGB camera's; a mono camera's is chosen by masks); fixed,
+# the level's scale 2^−L and the read's y offset (TextureAtlas; its x offset is a function
+# of the scale alone, two scalar passes instead of a table)
+_LIGHT, _SCALE, _Y0 = 0, 3, 4
+_ROWS: Final = 5
 _INV_LN2: Final = 1.0 / math.log(2.0)
 # the work arrays, each name an array of its own or another's that is dead by then: a frame
 # streams fewer distinct megabytes through the caches (after the texture read, its
@@ -99,6 +100,8 @@ _ALIASES = {
     "lit": "my",
     "direct": "lod",
     "veil": "upper",
+    "lit1": "frac",  # frac is dead once the texture is read
+    "lit2": "depth",  # depth is dead once the range is made
 }
 
 
@@ -180,9 +183,10 @@ class Renderer:
                 i = (j << _LEVEL_BITS) + level
                 s = 2.0**-level
                 self._tables[_SCALE, i] = s
-                self._tables[_X0, i] = s * (0.5 - 2.0 * kappa) + 2.0 * kappa + 0.5
                 self._tables[_Y0, i] = s * (0.5 + j * d) + 0.5
         self._x_up = np.float32(kappa + 0.25)
+        self._u_shift = 0.5 - 2.0 * kappa
+        self._x_level = 2.0 * kappa + 0.5
         # lod = log2(|m|²/(f·τ)) − 2·log2 w − log2 s: the first term per pixel, once
         self._lod_base = (np.log2(norm2) - math.log2(self._f * TEXEL_M)).astype(np.float32)
         shape = self.shape
@@ -191,7 +195,9 @@ class Renderer:
         self._pick = np.empty(shape, dtype=np.uint8)
         self._level = np.empty(shape, dtype=np.uint8)
         self._index = np.empty(shape, dtype=np.uint8)
-        self._mask = np.empty(shape, dtype=np.uint8)
+        #: the plane loop's masks, one per plane after the first that a frame sees (where it is
+        #: nearer than those before it): a mono camera's light is chosen with them again
+        self._masks: list[U8] = []
         self._step = np.empty(shape, dtype=np.uint8)
         self._rgb = np.empty((*shape, 3), dtype=np.float32) if self.color else self._b["tmp"]
         sigma = self.profile.noise_sigma_dn
@@ -227,7 +233,7 @@ class Renderer:
 
     def _radiance(self, r_wo: NDArray[np.float64], o: NDArray[np.float64]) -> F32:
         """:meth:`radiance` of the eye at ``o`` turned by ``r_wo`` (optical → NED)."""
-        b, pick, mask, step, t = self._b, self._pick, self._mask, self._step, self._tables
+        b, pick, step, t = self._b, self._pick, self._step, self._tables
         s = self._normals @ o + self._offsets
         inside = float(s.min()) >= MIN_CLEARANCE_M
         np.maximum(s, MIN_CLEARANCE_M, out=s)
@@ -253,7 +259,10 @@ class Renderer:
             pick.fill(j << _LEVEL_BITS)
             # seen is ascending, so j·8 exceeds every index in pick so far: max(pick, mask & j·8)
             # is j·8 where the plane is nearer and pick elsewhere
-            for j in seen[1:]:
+            for i, j in enumerate(seen[1:]):
+                if i == len(self._masks):
+                    self._masks.append(np.empty(self.shape, dtype=np.uint8))
+                mask = self._masks[i]
                 self._affine(gl[j], tmp)
                 cv2.compare(tmp, w, cv2.CMP_GT, dst=mask)
                 cv2.max(w, tmp, dst=w)
@@ -265,13 +274,12 @@ class Renderer:
         depth = np.divide(1.0, w, out=b["depth"])
         cv2.multiply(cu, depth, dst=cu)
         cv2.multiply(cv, depth, dst=cv)
-        self._wrap(cu)
+        self._wrap(cu, self._u_shift)  # c_u + ½ − 2κ: the level's x is then s·c_u' + 2κ + ½
         self._wrap(cv)
-        # the per-frame table rows: −log2 s per plane and its light (ρ_k·e^(−K_k·o_z))
+        # the per-frame table rows: each plane's light (ρ_k·e^(−K_k·o_z))
         oz = float(o[2])
-        t[_LOG_DIST, self._rows] = -np.log2(s)
         t[_LIGHT : _LIGHT + 3, self._rows] = self._albedo_t * np.exp(-oz * self._kd_arr)[:, None]
-        tex = self._texture(cu, cv, w)
+        tex = self._texture(cu, cv, w, seen, (-np.log2(s)).tolist())
         # z − o_z = Z·(R_wo·m)_z, at least −o_z (no point lit above the surface: an eye in
         # the water sees none)
         zz = self._affine(r_wo[2].tolist(), b["z"])
@@ -283,19 +291,21 @@ class Renderer:
         att, lit, coef = b["att"], b["lit"], b["tmp"]
         bks = [self._veil[k] * math.exp(-self._kd[k] * zc) for k in range(3)]
         if not self.color:
-            direct, veil = b["direct"], b["veil"]
+            direct, veil, lits = b["direct"], b["veil"], (lit, b["lit1"], b["lit2"])
             veil.fill(sum(bks))
             for ch in range(3):
-                # direct += luma·ρ·e^(−K·z)·e^(−c·r); veil −= luma·B·e^(−K·z_cam)·e^(−c·r)
-                cv2.exp(cv2.addWeighted(rng, -self._c[ch], zz, -self._kd[ch], 0.0, dst=lit),
-                        dst=lit)  # fmt: skip
-                cv2.LUT(pick, t[_LIGHT + ch : _LIGHT + ch + 1], dst=coef)
-                if ch == 0:
-                    cv2.multiply(lit, coef, dst=direct)
-                else:
-                    cv2.accumulateProduct(lit, coef, direct)
+                # lit_k = e^(−K_k·(z − o_z))·e^(−c_k·r); veil −= luma·B·e^(−K·z_cam)·e^(−c·r)
+                cv2.exp(cv2.addWeighted(rng, -self._c[ch], zz, -self._kd[ch], 0.0,
+                                        dst=lits[ch]), dst=lits[ch])  # fmt: skip
                 cv2.exp(np.multiply(rng, np.float32(-self._c[ch]), out=att), dst=att)
                 cv2.scaleAdd(att, -bks[ch], veil, dst=veil)
+            # direct = Σ_k luma·ρ_k·e^(−K_k·o_z)·lit_k of the pixel's plane: each seen plane's
+            # sum by scalars, chosen with the plane loop's masks in its order (where pick
+            # has that plane), instead of three per-pixel table reads
+            light = t[_LIGHT : _LIGHT + 3, self._rows]
+            self._plane_light(lits, light[:, seen[0] if seen else 0], direct)
+            for j, mask in zip(seen[1:], self._masks, strict=False):
+                cv2.copyTo(self._plane_light(lits, light[:, j], coef), mask, direct)
             cv2.accumulateProduct(direct, tex, veil)
             return veil
         out = self._rgb
@@ -309,33 +319,50 @@ class Renderer:
             out[..., ch] = lit
         return out
 
-    def _wrap(self, c: F32) -> None:
-        """c − ⌊c/P⌋·P in place: texel coordinates into one period."""
+    @staticmethod
+    def _plane_light(lits: tuple[F32, F32, F32], coef: NDArray[np.float32], out: F32) -> F32:
+        """Σ_k coef_k·lit_k into ``out``."""
+        np.multiply(lits[0], coef[0], out=out)
+        cv2.scaleAdd(lits[1], float(coef[1]), out, dst=out)
+        cv2.scaleAdd(lits[2], float(coef[2]), out, dst=out)
+        return out
+
+    def _wrap(self, c: F32, shift: float = 0.0) -> None:
+        """c − ⌊c/P⌋·P + shift in place: texel coordinates into one period (and shifted)."""
         tmp = np.multiply(c, np.float32(1.0 / self._period), out=self._b["tmp"])
         np.floor(tmp, out=tmp)
-        cv2.scaleAdd(tmp, -self._period, c, dst=c)
+        if shift:
+            cv2.addWeighted(tmp, -self._period, c, 1.0, shift, dst=c)
+        else:
+            cv2.scaleAdd(tmp, -self._period, c, dst=c)
 
-    def _texture(self, cu: F32, cv: F32, w: F32) -> F32:
+    def _texture(self, cu: F32, cv: F32, w: F32, seen: list[int], neg_log2_s: list[float]) -> F32:
         """Trilinear read of the atlas at level-0 texel coordinates (cu, cv) of each pixel's
         plane: the levels L and L + 1 around lod = log2(|m|²/(f·w²·s)/τ) (the footprint, module
-        docstring), each with one ``cv2.remap``."""
+        docstring), each with one ``cv2.remap``. ``seen``: the planes the plane loop took, in
+        its order; ``neg_log2_s``: −log2 of each plane's distance."""
         b, t = self._b, self._tables
+        first = seen[0] if seen else 0
         lod, frac, scale, tmp = b["lod"], b["frac"], b["scale"], b["tmp"]
         level, index = self._level, self._index
-        cv2.log(w, dst=lod)
-        cv2.LUT(self._pick, t[_LOG_DIST : _LOG_DIST + 1], dst=tmp)  # −log2 s
-        cv2.addWeighted(lod, -2.0 * _INV_LN2, tmp, 1.0, 0.0, dst=lod)
-        lod += self._lod_base  # + log2(|m|²/(f·τ))
+        # lod = log2(|m|²/(f·τ)) − 2·log2 w − log2 s, the last per plane: each seen plane's
+        # image by a scalar, chosen with the plane loop's masks (as pick is)
+        log_w = cv2.log(w, dst=tmp)
+        cv2.addWeighted(log_w, -2.0 * _INV_LN2, self._lod_base, 1.0, neg_log2_s[first], dst=lod)
+        for j, mask in zip(seen[1:], self._masks, strict=False):
+            cv2.addWeighted(log_w, -2.0 * _INV_LN2, self._lod_base, 1.0, neg_log2_s[j], dst=frac)
+            cv2.copyTo(frac, mask, lod)
         np.clip(lod, 0.0, LEVELS - 1.0, out=lod)
         np.copyto(level, lod, casting="unsafe")  # ⌊lod⌋ (lod ≥ 0)
-        np.minimum(level, LEVELS - 2, out=level)
+        cv2.min(level, LEVELS - 2, dst=level)  # (numpy's, with a scalar: 10x slower)
         np.subtract(lod, level, out=frac)  # the upper level's weight
         cv2.add(self._pick, level, dst=index)  # j·8 + L
         cv2.LUT(index, t[_SCALE : _SCALE + 1], dst=scale)
         mx, my = b["mx"], b["my"]
-        # level L at x = s·c_u + x0(L), y = s·c_v + y0(j, L) (TextureAtlas)
-        cv2.LUT(index, t[_X0 : _X0 + 1], dst=mx)
-        cv2.accumulateProduct(cu, scale, mx)
+        # level L at x = s·(c_u + ½ − 2κ) + 2κ + ½ (the shift of c_u made by _wrap),
+        # y = s·c_v + y0(j, L) (TextureAtlas)
+        cv2.multiply(cu, scale, dst=mx)
+        cv2.add(mx, self._x_level, dst=mx)
         cv2.LUT(index, t[_Y0 : _Y0 + 1], dst=my)
         cv2.accumulateProduct(cv, scale, my)
         image = self.atlas.image
