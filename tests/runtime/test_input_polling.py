@@ -3,7 +3,9 @@ had an event (this tick or the one before) are polled; the rest every tick (real
 
 from __future__ import annotations
 
+import contextlib
 import os
+import select
 import time
 from collections.abc import Iterable
 from pathlib import Path
@@ -101,3 +103,45 @@ def test_a_device_is_polled_only_when_its_descriptors_had_events(tmp_path: Path)
             _until(emu, k, lambda: not watched.port.connected)
         finally:
             emu.close()
+
+
+def test_the_poller_reports_what_poll_2_does_and_forgets_what_it_unregisters() -> None:
+    """The one check per tick (epoll on Linux) against poll(2) itself, on real pipes: the same
+    descriptors ready with the same bits (input, and a writer gone: POLLHUP); registering a
+    descriptor twice is harmless, unregistering one twice or one never registered too, and a
+    descriptor number reused after a close (the port unregisters it first) is watched anew."""
+    poller, ref = Poller(), select.poll()
+    pipes = [os.pipe() for _ in range(3)]
+    try:
+        for r, _ in pipes:
+            poller.register(r)
+            ref.register(r, select.POLLIN)
+        poller.register(pipes[0][0])  # again
+        poller.poll()
+        assert poller.events == {} and ref.poll(0) == []
+        os.write(pipes[1][1], b"x")
+        os.close(pipes[2][1])  # a hang-up
+        poller.poll()
+        assert poller.events == dict(ref.poll(0))
+        assert set(poller.events) == {pipes[1][0], pipes[2][0]}
+        poller.unregister(pipes[1][0])
+        poller.unregister(pipes[1][0])
+        poller.unregister(12345)
+        poller.poll()
+        assert set(poller.events) == {pipes[2][0]}
+        old = pipes[2][0]
+        poller.unregister(old)
+        os.close(old)
+        r, w = os.pipe()  # most likely the same number again
+        pipes[2] = (r, w)
+        poller.register(r)
+        poller.poll()
+        assert poller.events == {}
+        os.write(w, b"y")
+        poller.poll()
+        assert poller.events == {r: select.POLLIN}
+    finally:
+        for r, w in pipes:
+            for fd in (r, w):
+                with contextlib.suppress(OSError):
+                    os.close(fd)
