@@ -205,7 +205,12 @@ class PhysicsStep:
                 if faulty is None:  # a sensor that has dropped out says nothing
                     continue
                 reading = faulty
-            write(channels[topic], t, reading.to_json(), wall)
+            form = getattr(reading, "json_form", None)
+            if form is None:
+                write(channels[topic], t, reading.to_json(), wall)
+            else:  # the same bytes, formatted by the recorder process (the ADXL202's 1 kHz)
+                fmt, values = form()
+                self._write_fmt(channels[topic], t, fmt, values, wall)
             if name in sensors.with_extras:  # the sonar's LaserScan
                 for extra, form in sensors.extras(name, reading):
                     write(channels[extra], t, form.to_json(), wall)

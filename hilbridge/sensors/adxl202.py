@@ -23,7 +23,7 @@ Per axis, one sample per PWM period T2 = R_SET / 125 MΩ:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import ClassVar
 
 import numpy as np
@@ -68,20 +68,31 @@ class Adxl202Reading:
     specific_force: tuple[float, float]
 
     def to_json(self) -> bytes:
-        return (
-            _FORMAT
-            % (
-                self.t_ns / NS_PER_S,
-                self.duty_x,
-                self.duty_y,
-                self.t2,
-                self.t1_counts_x,
-                self.t1_counts_y,
-                self.t2_counts,
-                *self.accel,
-                *self.specific_force,
-            )
-        ).encode()
+        fmt, values = self.json_form()
+        return (fmt % values).encode()
+
+    def json_form(self) -> tuple[str, tuple[float | int, ...]]:
+        """``to_json()`` as (format, values), ``to_json() == (format % values).encode()``: a
+        message the recorder process may format (:func:`hilbridge.log.deferred.writer`'s
+        ``write_format``), off the tick that makes a reading every physics step."""
+        return _FORMAT, (
+            self.t_ns / NS_PER_S,
+            self.duty_x,
+            self.duty_y,
+            self.t2,
+            self.t1_counts_x,
+            self.t1_counts_y,
+            self.t2_counts,
+            *self.accel,
+            *self.specific_force,
+        )
+
+
+#: the reading's slots' setters (Adxl202.sample builds readings without the frozen __init__)
+_new = object.__new__
+(_set_t, _set_dx, _set_dy, _set_t2, _set_c1x, _set_c1y, _set_c2, _set_accel, _set_force) = (
+    getattr(Adxl202Reading, f.name).__set__ for f in fields(Adxl202Reading)
+)
 
 
 def filter_pole(bandwidth_hz: float, t2_s: float) -> float:
@@ -151,20 +162,25 @@ class Adxl202(Sensor[Adxl202Reading]):
     def sample(self, truth: Truth, t_ns: int) -> Adxl202Reading:
         dx, dy, c1x, c1y, c2, fx, fy = self._measure(truth, t_ns)
         dzx, dzy, dsx, dsy = self._decoder
-        return Adxl202Reading(
-            t_ns,
-            dx,
-            dy,
-            self.t2_s,
-            c1x,
-            c1y,
-            c2,
+        # Adxl202Reading(...) with its slots set directly: the frozen dataclass's __init__
+        # calls object.__setattr__ per field (half the cost of this, at every physics step)
+        r = _new(Adxl202Reading)
+        _set_t(r, t_ns)
+        _set_dx(r, dx)
+        _set_dy(r, dy)
+        _set_t2(r, self.t2_s)
+        _set_c1x(r, c1x)
+        _set_c1y(r, c1y)
+        _set_c2(r, c2)
+        _set_accel(
+            r,
             (
                 (c1x / c2 - dzx) / dsx * STANDARD_GRAVITY_M_S2,
                 (c1y / c2 - dzy) / dsy * STANDARD_GRAVITY_M_S2,
             ),
-            (fx, fy),
         )
+        _set_force(r, (fx, fy))
+        return r
 
     def sample_json(self, truth: Truth, t_ns: int) -> bytes:
         # the suite's path at 1 kHz: the same message without building the dataclass

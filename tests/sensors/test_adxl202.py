@@ -5,7 +5,7 @@ from __future__ import annotations
 import itertools
 import math
 import struct
-from dataclasses import replace
+from dataclasses import fields, replace
 
 import numpy as np
 import pytest
@@ -233,7 +233,14 @@ def test_the_message_is_the_readings_and_the_specific_force_the_mountings(
     for k, (eta, nu, nu_dot) in enumerate(truths):
         tr = Truth(k * PERIOD_NS, eta, nu, nu_dot, (0.0,) * 6, (0.0,) * 6, (0.0, 0.0, 0.0))
         reading = slow.sample(tr, k * PERIOD_NS)
-        assert fast.sample_json(tr, k * PERIOD_NS) == reading.to_json()
+        message = fast.sample_json(tr, k * PERIOD_NS)
+        assert message == reading.to_json()
+        # the form the recorder process formats (the emulator's path) is the same bytes, and
+        # the reading sample() sets slot by slot is the one the dataclass's __init__ makes
+        fmt, values = reading.json_form()
+        assert (fmt % values).encode() == message
+        built = Adxl202Reading(*(getattr(reading, f.name) for f in fields(Adxl202Reading)))
+        assert built == reading and repr(built) == repr(reading)
         f = specific_force(tr, profile.position_m, SITE.gravity_m_s2)
         expected = tuple(u[0] * f[0] + u[1] * f[1] + u[2] * f[2] for u in (ux, uy))
         assert [struct.pack("<d", c) for c in reading.specific_force] == [
