@@ -127,7 +127,7 @@ class SerialSensorDevice(Device):
         # its output is what on_reading queued on its one port (no emit of its own): most
         # ticks, nothing; else the port's service, without Device.service's loop around it
         port = self.port
-        if not port.idle_output and not self.closed:
+        if (port._queue or port._replies) and not self.closed:  # not port.idle_output
             port.service(t_ns)
 
     # --- input -------------------------------------------------------------------------

@@ -382,14 +382,18 @@ class PtyPort:
 
     def _release(self, t_ns: int) -> int:
         queue, byte_ns = self._queue, self.byte_ns
-        if len(queue) == 1:  # the usual case: one sentence queued, maybe all of it gone
-            data, start = queue[0]
-            n = len(data)
-            if (t_ns - start) // byte_ns >= n:  # what the passes below do with it
-                queue.popleft()
-                self._queued -= n
-                self._emit(data)
-                return n
+        data, start = queue[0]
+        n = len(data)
+        if (t_ns - start) // byte_ns >= n and (
+            len(queue) == 1  # the usual case: one sentence queued, all of it gone
+            # or the next one queued this tick, not a bit of it on the line yet (the ADXL202's
+            # record at 1 kHz: written before the tick's service): the head leaves alone
+            or (n >= TX_TRIGGER_BYTES and t_ns - queue[1][1] < byte_ns)
+        ):  # what the passes below do with it
+            queue.popleft()
+            self._queued -= n
+            self._emit(data)
+            return n
         done = 0  # bytes whose last bit has left by t_ns (a first pass: nothing changes)
         for data, start in queue:
             n = (t_ns - start) // byte_ns

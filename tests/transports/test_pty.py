@@ -66,6 +66,40 @@ def test_output_leaves_at_the_baud_rate(port: PtyPort) -> None:
     client.close()
 
 
+@pytest.mark.parametrize("head", [b"$ADXL,1,2,3,4*00\r\n", b"$AB\r\n"])
+def test_a_record_queued_behind_one_that_has_left_waits_its_turn(
+    tmp_path: Path, head: bytes
+) -> None:
+    """The ADXL202's case at every tick: the last tick's record has all left and this tick's
+    was queued before the port's service, not a bit of it on the line. The head goes alone
+    (a FIFO trigger's worth, or more); a head under a trigger's worth waits for more, as it
+    did; and the next record leaves once it has all left, one byte time later not before."""
+    p = PtyPort(tmp_path / "adxl", 460800)
+    try:
+        client = serial.Serial(p.path, 460800, timeout=0.2)
+        p.read(0)
+        bt = byte_time_ns(460800)
+        p.write(head, 0)
+        nxt = b"$ADXL,2,5,6,7*00\r\n"
+        p.write(nxt, MS)  # the line idle since len(head) byte times: it starts at once
+        if len(head) >= 8:
+            assert p.service(MS) == len(head)
+            assert read_all(client, len(head)) == head
+            assert p.queued == len(nxt)
+        else:  # under a trigger's worth, the line busy: both wait (the general passes)
+            assert p.service(MS) == 0
+            assert p.queued == len(head) + len(nxt)
+            assert p.service(MS + 2 * bt) == 0  # 5 + 2 bytes left: still under a trigger
+        # the next record has all left: it goes (with the short head, both at once)
+        expect = nxt if len(head) >= 8 else head + nxt
+        assert p.service(MS + len(nxt) * bt) == len(expect)
+        assert read_all(client, len(expect)) == expect
+        assert p.queued == 0 and p.bytes_out == len(head) + len(nxt)
+        client.close()
+    finally:
+        p.close()
+
+
 def test_client_input_is_read_without_blocking(port: PtyPort) -> None:
     assert port.read(0) == b""
     client = serial.Serial(port.path, 9600, timeout=0.2)
