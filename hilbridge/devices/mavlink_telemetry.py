@@ -71,12 +71,12 @@ class Telemetry:
     def update(self, sensor: str, reading: object, t_ns: int) -> bool:
         """Take a reading; False if it is not one this telemetry uses."""
         nav = self.nav
-        if isinstance(reading, CompassReading):
+        if isinstance(reading, Adxl202Reading):  # first: one at every physics step
+            valid, self.adxl = True, reading
+        elif isinstance(reading, CompassReading):
             valid = not (reading.inclinometer_out_of_range or reading.magnetometer_out_of_range)
             self.compass = reading
             nav.on_compass(reading)
-        elif isinstance(reading, Adxl202Reading):
-            valid, self.adxl = True, reading
         elif isinstance(reading, PressureReading):
             valid, self.pressure = True, reading
             nav.on_pressure(reading)

@@ -241,8 +241,13 @@ class RecorderLink:
     def write(
         self, channel_id: int, log_time_ns: int, message: Any, publish_time_ns: int | None = None
     ) -> None:
+        # the sink cannot keep up (or is gone): lose messages, not ticks
+        if len(self._buf) > self.max_backlog or self.failed:
+            self.dropped += 1
+            return
         pub = log_time_ns if publish_time_ns is None else publish_time_ns
-        self._message(("msg", channel_id, log_time_ns, pub, message))
+        self._pending.append(("msg", channel_id, log_time_ns, pub, message))
+        self.messages += 1
 
     def write_format(
         self,
@@ -254,8 +259,13 @@ class RecorderLink:
     ) -> None:
         """``write(channel_id, log_time_ns, fmt % values, publish_time_ns)``, the formatting
         done by the sink (:func:`hilbridge.log.deferred.write_format`)."""
+        # the sink cannot keep up (or is gone): lose messages, not ticks
+        if len(self._buf) > self.max_backlog or self.failed:
+            self.dropped += 1
+            return
         pub = log_time_ns if publish_time_ns is None else publish_time_ns
-        self._message(("msgf", channel_id, log_time_ns, pub, fmt, values))
+        self._pending.append(("msgf", channel_id, log_time_ns, pub, fmt, values))
+        self.messages += 1
 
     def write_serial_bytes(
         self,
@@ -267,14 +277,12 @@ class RecorderLink:
     ) -> None:
         """A ``hilbridge.SerialBytes`` message of ``data``, made by the sink
         (:func:`hilbridge.log.deferred.serial_bytes_message`)."""
-        pub = log_time_ns if publish_time_ns is None else publish_time_ns
-        self._message(("bytes", channel_id, log_time_ns, pub, data, wire))
-
-    def _message(self, record: tuple[Any, ...]) -> None:
+        # the sink cannot keep up (or is gone): lose messages, not ticks
         if len(self._buf) > self.max_backlog or self.failed:
-            self.dropped += 1  # the sink cannot keep up (or is gone): lose messages, not ticks
+            self.dropped += 1
             return
-        self._pending.append(record)
+        pub = log_time_ns if publish_time_ns is None else publish_time_ns
+        self._pending.append(("bytes", channel_id, log_time_ns, pub, data, wire))
         self.messages += 1
 
     def event(

@@ -20,11 +20,13 @@ Decoding on the onboard side (AN-604): a = (T1/T2 − zero_g) / sensitivity per 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import reduce
+from operator import xor
 
 from hilbridge.protocols.errors import ErrorKind, Rejected
 from hilbridge.protocols.fields import parse_int
 from hilbridge.protocols.lines import LineParser
-from hilbridge.protocols.nmea import MAX_LINE, checksum, sentence_fields
+from hilbridge.protocols.nmea import MAX_LINE, sentence_fields
 
 SEQ_MODULO = 65536
 MAX_COUNT = 2**32 - 1
@@ -51,7 +53,7 @@ def encode_capture(seq: int, t1_x: int, t1_y: int, t2: int) -> bytes:
     if 0 < t2 <= MAX_COUNT and 0 <= t1_x <= t2 and 0 <= t1_y <= t2:  # every record at 1 kHz
         # frame()'s bytes without its calls (this runs every tick): the body, its checksum
         raw = f"ADXL,{seq % SEQ_MODULO},{t1_x},{t1_y},{t2}".encode("ascii")
-        return b"$%s*%02X\r\n" % (raw, checksum(raw))
+        return b"$%s*%02X\r\n" % (raw, reduce(xor, raw, 0))  # checksum(raw), no frame
     for name, count in (("t1_x", t1_x), ("t1_y", t1_y), ("t2", t2)):  # what is wrong
         if not 0 <= count <= MAX_COUNT:
             raise ValueError(f"{name} = {count} is not a 32-bit count")

@@ -116,8 +116,8 @@ class RealtimeClock:
             now = perf()
         return now - target
 
-    def wall_ns(self) -> int:
-        return time.time_ns()
+    #: time.time_ns itself, no method around it (devices read it for every message they log)
+    wall_ns = staticmethod(time.time_ns)
 
 
 class FastClock:
@@ -139,8 +139,8 @@ class FastClock:
             self._now = deadline_ns
         return 0
 
-    def wall_ns(self) -> int:
-        return time.time_ns()
+    #: time.time_ns itself, no method around it (devices read it for every message they log)
+    wall_ns = staticmethod(time.time_ns)
 
 
 def make_clock(kind: str, wait: Wait = "hybrid") -> RealtimeClock | FastClock:
