@@ -60,6 +60,12 @@ class CameraDevice(Device):
         self._last_offer_ns = 0
         self._failure_noted = False
 
+    def service(self, t_ns: int) -> None:
+        # Device.service (it owns no port: its emit alone), without the emit call on the
+        # ticks when no pose is due: 99 in 100
+        if t_ns >= self.camera.next_due_ns and not self.closed:
+            self.emit(t_ns)
+
     def emit(self, t_ns: int) -> None:
         camera = self.camera
         if t_ns < camera.next_due_ns:  # every tick but one in a hundred at 10 Hz and 1 kHz

@@ -164,6 +164,15 @@ class MavlinkEndpoint(Device):
         if not self.telemetry.update(sensor, reading, t_ns):
             self.count("readings_ignored")
 
+    def service(self, t_ns: int) -> None:
+        # Device.service (emit, then the link's output), without the emit call on the ticks
+        # with nothing due and nothing waiting: most of them
+        if self.closed:
+            return
+        if t_ns >= self.schedule.next_due_ns or self._backlog or self._requested or self._delayed:
+            self.emit(t_ns)
+        self.link.service(t_ns)
+
     def emit(self, t_ns: int) -> None:
         if (
             t_ns < self.schedule.next_due_ns

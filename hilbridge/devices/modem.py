@@ -74,6 +74,8 @@ class ModemDevice(Device):
         #: the vehicle side (named ``port``: a scenario's bus faults act on it)
         self.port = self.own(port)
         self.topside = self.own(topside)
+        #: the topside when it is a pty (its paced output to service), else None
+        self._top_pty = topside if isinstance(topside, PtyPort) else None
         self.link = Link(link_params(profile), stream(ctx.seed, f"modem.{name}"))
         cap = profile.max_packet_bytes
         self._from_vehicle = StreamPacketiser(port.byte_ns, cap, gap_ns(profile, port.baud))
@@ -121,6 +123,20 @@ class ModemDevice(Device):
             for chunk in split_datagram(datagram, self.profile.max_packet_bytes, t_ns):
                 self._offer(TO_VEHICLE, chunk.payload, chunk.ready_ns)
         return ()
+
+    def service(self, t_ns: int) -> None:
+        # Device.service: emit, then both ends' paced output, each end's service called only
+        # when it has bytes or answers queued (a pty), and a UDP topside's not at all
+        # (datagrams leave at once: its service moves nothing); two calls fewer every tick
+        if self.closed:
+            return
+        self.emit(t_ns)
+        port = self.port
+        if port._queue or port._replies:
+            port.service(t_ns)
+        top = self._top_pty
+        if top is not None and (top._queue or top._replies):
+            top.service(t_ns)
 
     def emit(self, t_ns: int) -> None:
         from_vehicle, from_topside = self._from_vehicle, self._from_topside

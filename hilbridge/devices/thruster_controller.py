@@ -213,9 +213,20 @@ class CanThrusterController(_ControllerBase):
         idle = self._idle_input
         if idle is not None and idle():  # most ticks: no frame, no line, only the watchdog
             if not self.closed:
-                self.after_input(t_ns)
+                happened = self.logic.check_watchdog(t_ns)  # after_input, written in
+                if happened:
+                    self._log(t_ns, happened)
             return
         super().poll(t_ns)
+
+    def service(self, t_ns: int) -> None:
+        # Device.service (emit, then the bus's paced output), without the emit call on the
+        # ticks with no status round due or under way: most of them
+        if self.closed:
+            return
+        if self._pending or t_ns >= self._next_status_ns:
+            self.emit(t_ns)
+        self.transport.service(t_ns)
 
     def receive(self, t_ns: int) -> Iterator[Any]:
         tr = self.transport

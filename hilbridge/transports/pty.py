@@ -303,7 +303,20 @@ class PtyPort:
         if not data:
             return None
         self._last_write_ns = t_ns
-        return self._schedule(data, t_ns, t_ns + self.max_delay_ns)
+        n = len(data)
+        if self.faults is not None or self._queued + n > self.max_queue:
+            return self._schedule(data, t_ns, t_ns + self.max_delay_ns)
+        # _schedule without injected faults, written in (a sentence every tick: the ADXL202)
+        tail = self._tail_ns
+        start = t_ns if t_ns > tail else tail
+        end = start + n * self.byte_ns
+        if end > t_ns + self.max_delay_ns:
+            self.dropped_late += n
+            return None
+        self._tail_ns = end
+        self._queue.append((data, start))
+        self._queued += n
+        return start, end
 
     def _schedule(self, data: bytes, t_ns: int, deadline_ns: int) -> tuple[int, int] | None:
         if self._queued + len(data) > self.max_queue:
@@ -375,7 +388,22 @@ class PtyPort:
         """Release the bytes whose last bit has left the line by ``t_ns``; returns how many.
         Then put waiting answers into the gap before the device's next output."""
         queue = self._queue
-        released = self._release(t_ns) if queue else 0
+        released = 0
+        if queue:
+            # _release's first case written in (a sentence all gone, alone or with the next
+            # not yet on the line: the ADXL202's record at every tick), else _release
+            data, start = queue[0]
+            n = len(data)
+            byte_ns = self.byte_ns
+            if (t_ns - start) // byte_ns >= n and (
+                len(queue) == 1 or (n >= TX_TRIGGER_BYTES and t_ns - queue[1][1] < byte_ns)
+            ):
+                queue.popleft()
+                self._queued -= n
+                self._emit(data)
+                released = n
+            else:
+                released = self._release(t_ns)
         if self._replies:
             self._answer(t_ns)
         return released
