@@ -132,10 +132,10 @@ class ModemDevice(Device):
             return
         self.emit(t_ns)
         port = self.port
-        if port._queue or port._replies:
+        if port.tx_queue or port.reply_queue:
             port.service(t_ns)
         top = self._top_pty
-        if top is not None and (top._queue or top._replies):
+        if top is not None and (top.tx_queue or top.reply_queue):
             top.service(t_ns)
 
     def emit(self, t_ns: int) -> None:

@@ -196,11 +196,16 @@ class PtyPort:
         self.max_bytes_per_read = max(RX_FIFO_BYTES, 2 * baud // 10_000)
         self._rx_line_ns: int | None = None  # when the last byte read would have arrived
 
-        self._queue: deque[tuple[bytes, int]] = deque()  # (bytes, when their first bit starts)
+        #: output on its way: (bytes, when their first bit starts). Public for reading only
+        #: (a device's service tests ``tx_queue or reply_queue`` inline, what
+        #: :attr:`idle_output` tests, without a property's call every tick); only this class
+        #: changes it
+        self.tx_queue: deque[tuple[bytes, int]] = deque()
         self._queued = 0
         self._tail_ns = 0  # when the last queued byte will have left the line
-        #: answers waiting for a gap; when the device's next own output is expected
-        self._replies: deque[_Reply] = deque()
+        #: answers waiting for a gap (read-only outside this class, like tx_queue); when the
+        #: device's next own output is expected
+        self.reply_queue: deque[_Reply] = deque()
         self._last_write_ns: int | None = None
         self._error_window_s = -1
         self._errors_in_window = 0
@@ -314,7 +319,7 @@ class PtyPort:
             self.dropped_late += n
             return None
         self._tail_ns = end
-        self._queue.append((data, start))
+        self.tx_queue.append((data, start))
         self._queued += n
         return start, end
 
@@ -337,7 +342,7 @@ class PtyPort:
             self.dropped_late += len(data)
             return None
         self._tail_ns = end
-        self._queue.append((data, start))
+        self.tx_queue.append((data, start))
         self._queued += len(data)
         return start, end
 
@@ -356,7 +361,7 @@ class PtyPort:
                 self.dropped_error_replies += 1
                 return
             self._errors_in_window += 1
-        replies = self._replies
+        replies = self.reply_queue
         if len(replies) >= MAX_PENDING_REPLIES:
             victim = next((r for r in replies if r.error), None)
             if victim is None and error:
@@ -377,17 +382,17 @@ class PtyPort:
 
     @property
     def pending_replies(self) -> int:
-        return len(self._replies)
+        return len(self.reply_queue)
 
     @property
     def idle_output(self) -> bool:
         """Nothing queued and no answer waiting: :meth:`service` would do nothing."""
-        return not self._queue and not self._replies
+        return not self.tx_queue and not self.reply_queue
 
     def service(self, t_ns: int) -> int:
         """Release the bytes whose last bit has left the line by ``t_ns``; returns how many.
         Then put waiting answers into the gap before the device's next output."""
-        queue = self._queue
+        queue = self.tx_queue
         released = 0
         if queue:
             # _release's first case written in (a sentence all gone, alone or with the next
@@ -404,12 +409,12 @@ class PtyPort:
                 released = n
             else:
                 released = self._release(t_ns)
-        if self._replies:
+        if self.reply_queue:
             self._answer(t_ns)
         return released
 
     def _release(self, t_ns: int) -> int:
-        queue, byte_ns = self._queue, self.byte_ns
+        queue, byte_ns = self.tx_queue, self.byte_ns
         data, start = queue[0]
         n = len(data)
         if (t_ns - start) // byte_ns >= n and (
@@ -453,7 +458,7 @@ class PtyPort:
         return released
 
     def _answer(self, t_ns: int) -> None:
-        replies = self._replies
+        replies = self.reply_queue
         while replies and t_ns - replies[0].t_ns > self.max_delay_ns:  # too late to matter
             if replies.popleft().error:
                 self.dropped_error_replies += 1
@@ -552,9 +557,9 @@ class PtyPort:
         os.close(self._fd)
         self._fd = -1
         self.connected = False
-        self._queue.clear()
+        self.tx_queue.clear()
         self._queued = 0
-        self._replies.clear()
+        self.reply_queue.clear()
 
     def resume(self) -> None:
         if self.closed or self._fd >= 0:
