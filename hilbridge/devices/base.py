@@ -228,6 +228,13 @@ class Device(ABC):
         for port in self._ports:
             port.service(t_ns)
 
+    def service_gate(self) -> Any:
+        """A port whose ``tx_queue`` and ``reply_queue`` (:class:`~hilbridge.transports.pty.
+        PtyPort`'s, read-only) both empty mean :meth:`service` would do nothing: the emulator
+        then skips the call. None (the default): service is called every tick. Asked once, at
+        the emulator's start: the answer is fixed for the run."""
+        return None
+
     def worked(self) -> None:
         """Note in the tick's jobs that this device sent output of its own in it (a report, a
         message, a sentence, a packet): the tick's phase mix (:class:`TickJobs`)."""

@@ -130,6 +130,11 @@ class SerialSensorDevice(Device):
         if (port.tx_queue or port.reply_queue) and not self.closed:  # idle_output, inline
             port.service(t_ns)
 
+    def service_gate(self) -> PtyPort:
+        # service above moves only this port's queues: with both empty (six of the seven
+        # serial sensors most ticks) the emulator need not call it
+        return self.port
+
     # --- input -------------------------------------------------------------------------
 
     def poll(self, t_ns: int) -> None:

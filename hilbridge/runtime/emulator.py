@@ -99,6 +99,10 @@ class Emulator:
         # descriptors are its ptys' masters and its sockets, fixed for the run: asked once.
         self._inputs = [(dev, dev.input_fds()) for dev in self.devices]
         self._always_polled = [dev for dev, fds in self._inputs if fds is None]
+        # output: each device with its service gate (Device.service_gate), asked once; a
+        # gated device's service is called only on a tick when the gate's port has bytes or
+        # answers queued (what that service tests first), in device order as before
+        self._services = [(dev, dev.service_gate()) for dev in self.devices]
         self._last_events: dict[int, int] | None = None
         self._subscribers: dict[str, list[Device]] = {}
         for dev in self.devices:
@@ -172,8 +176,9 @@ class Emulator:
                 for dev in subscribers[name]:
                     for _ in range(repeat):  # a sensor.wrong_rate above 1: it talks too fast
                         dev.on_reading(name, reading, t_ns)
-        for dev in devices:
-            dev.service(t_ns)
+        for dev, gate in self._services:
+            if gate is None or gate.tx_queue or gate.reply_queue:
+                dev.service(t_ns)
         t4 = perf()
         # one pipe write per few ticks: each write wakes the recorder process (~8 µs)
         since = self._since_pump + 1
