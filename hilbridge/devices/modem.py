@@ -130,7 +130,16 @@ class ModemDevice(Device):
         # (datagrams leave at once: its service moves nothing); two calls fewer every tick
         if self.closed:
             return
-        self.emit(t_ns)
+        # emit's work only when it has some (its own tests, before its call: most ticks,
+        # no packet on its way either way and no path check due)
+        from_topside = self._from_topside
+        if (
+            t_ns >= self._next_check_ns
+            or not self._from_vehicle.idle
+            or not self.link.idle
+            or (from_topside is not None and not from_topside.idle)
+        ):
+            self.emit(t_ns)
         port = self.port
         if port.tx_queue or port.reply_queue:
             port.service(t_ns)
