@@ -123,7 +123,7 @@ class Emulator:
         self._perf = time.perf_counter_ns
         self._since_pump = 0
         self._pump_busy_ns = PUMP_BUSY_FLOOR_NS
-        self._record_phases = self.scheduler.stats.record_phases
+        self._record_phases = self.scheduler.stats.append_phases
         self.last_summary: TickSummary | None = None
         #: called after each second's summary: (t_ns, summary, missed ticks so far)
         self.second_hooks: list[Callable[[int, TickSummary, int], None]] = []
@@ -190,7 +190,7 @@ class Emulator:
         else:
             t5 = t4
         self._since_pump = since
-        self._record_phases(t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4, jobs.mask)
+        self._record_phases((t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4, jobs.mask))
 
     def _fault_edges(self, t_ns: int) -> None:
         faults = self.faults

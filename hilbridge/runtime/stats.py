@@ -93,15 +93,18 @@ class TickStats:
     def __init__(self) -> None:
         self._late: list[int] = []
         self._work: list[int] = []
-        #: one list per phase (:data:`PHASES`), this second's ticks, and each tick's phase mix
-        #: (the jobs that ran in it: hilbridge.devices.base.TickJobs)
-        self.phases: tuple[list[int], ...] = tuple([] for _ in PHASES)
-        self.mixes: list[int] = []
+        #: this second's ticks, one row each: the phases' work (:data:`PHASES` order, ns) then
+        #: the tick's phase mix (the jobs that ran in it: hilbridge.devices.base.TickJobs). One
+        #: list for the run (cleared at each roll), so :attr:`append_phases` stays valid
+        self._rows: list[tuple[int, ...]] = []
+        #: the tick's cheap record: ``append_phases((a, b, c, d, e, mix))``, a list append
+        #: with no Python frame (the emulator's, every tick); :meth:`record_phases` is the same
+        self.append_phases = self._rows.append
         #: the phase medians of the last second rolled, over all its ticks
         self.last_phase_p50: tuple[int, ...] = ()
-        #: the last MIX_SECONDS seconds rolled, (phases, mixes) each, newest first: the
+        #: the last MIX_SECONDS seconds rolled, their rows each, newest first: the
         #: reference of :meth:`mix_p50`, whose answers are cached until the next roll
-        self._ref: list[tuple[tuple[list[int], ...], list[int]]] = []
+        self._ref: list[list[tuple[int, ...]]] = []
         self._mix_p50: dict[int, tuple[int, ...]] = {}
         self._second_phases: list[tuple[dict[str, int], dict[str, int]]] = []
         self._overruns = 0
@@ -126,23 +129,27 @@ class TickStats:
     def record_phases(self, a: int, b: int, c: int, d: int, e: int, mix: int = 0) -> None:
         """The work of each phase of the tick just run (ns, in :data:`PHASES` order), and its
         phase mix (the ``JOB_*`` bits of the jobs that ran in it)."""
-        p = self.phases
-        p[0].append(a)
-        p[1].append(b)
-        p[2].append(c)
-        p[3].append(d)
-        p[4].append(e)
-        self.mixes.append(mix)
+        self._rows.append((a, b, c, d, e, mix))
+
+    @property
+    def phases(self) -> tuple[list[int], ...]:
+        """This second's ticks' work, one list per phase (:data:`PHASES`)."""
+        return tuple([r[i] for r in self._rows] for i in range(len(PHASES)))
+
+    @property
+    def mixes(self) -> list[int]:
+        """This second's ticks' phase mixes, in tick order."""
+        return [r[-1] for r in self._rows]
 
     def last_phases(self) -> tuple[int, ...]:
         """The phases' work of the last tick recorded (empty if none)."""
-        if not self.phases[0]:
-            return ()
-        return tuple(lst[-1] for lst in self.phases)
+        rows = self._rows
+        return rows[-1][:-1] if rows else ()
 
     def last_mix(self) -> int:
         """The phase mix of the last tick recorded (0 if none)."""
-        return self.mixes[-1] if self.mixes else 0
+        rows = self._rows
+        return rows[-1][-1] if rows else 0
 
     def mix_p50(self, mix: int) -> tuple[int, ...]:
         """The phases' medians over the ticks of phase mix ``mix`` in the last
@@ -153,12 +160,11 @@ class TickStats:
         got = self._mix_p50.get(mix)
         if got is not None:
             return got
-        cols: list[list[int]] = [[] for _ in PHASES]
-        for phases, mixes in self._ref:
-            rows = [i for i, m in enumerate(mixes) if m == mix]
-            for col, lst in zip(cols, phases, strict=True):
-                col.extend(lst[i] for i in rows)
-        got = tuple(_quantile(sorted(c), 0.5) for c in cols) if cols[0] else self.last_phase_p50
+        rows = [r for second in self._ref for r in second if r[-1] == mix]
+        if rows:
+            got = tuple(_quantile(sorted(r[i] for r in rows), 0.5) for i in range(len(PHASES)))
+        else:
+            got = self.last_phase_p50
         self._mix_p50[mix] = got
         return got
 
@@ -175,17 +181,17 @@ class TickStats:
         self._run_stalls = [a + b for a, b in zip(self._run_stalls, stalls, strict=True)]
         p50: dict[str, int] = {}
         p99: dict[str, int] = {}
-        if self.phases[0]:
-            for name, lst in zip(PHASES, self.phases, strict=True):
-                ordered = sorted(lst)  # a copy: the ticks' order is the mixes' (mix_p50)
+        rows = self._rows
+        if rows:
+            for name, col in zip(PHASES, zip(*rows, strict=True), strict=False):
+                ordered = sorted(col)
                 p50[name], p99[name] = _quantile(ordered, 0.5), _quantile(ordered, 0.99)
             self.last_phase_p50 = tuple(p50.values())
             self._second_phases.append((p50, p99))
-            self._ref.insert(0, (self.phases, self.mixes))
+            self._ref.insert(0, rows.copy())
             del self._ref[MIX_SECONDS:]
             self._mix_p50 = {}
-            self.phases = tuple([] for _ in PHASES)
-            self.mixes = []
+            rows.clear()
         summary = TickSummary(
             ticks=len(late),
             overruns=self._overruns,
