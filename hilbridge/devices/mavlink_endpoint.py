@@ -145,6 +145,8 @@ class MavlinkEndpoint(Device):
                 poller=ctx.poller,
             )
         )
+        #: a UDP link's service moves nothing (datagrams leave at once): not called per tick
+        self._link_paced = self.link.paced
 
     # --- the Device hooks ------------------------------------------------------------------
 
@@ -171,7 +173,8 @@ class MavlinkEndpoint(Device):
             return
         if t_ns >= self.schedule.next_due_ns or self._backlog or self._requested or self._delayed:
             self.emit(t_ns)
-        self.link.service(t_ns)
+        if self._link_paced:
+            self.link.service(t_ns)
 
     def emit(self, t_ns: int) -> None:
         if (

@@ -603,6 +603,12 @@ class MavlinkLink:
         where = "every network interface" if host == "0.0.0.0" else host
         return f"bound to {host}:{port}: reachable from other machines on {where}"
 
+    @property
+    def paced(self) -> bool:
+        """Whether :meth:`service` moves anything: a stream's (pty, serial, TCP) paced output;
+        a UDP link's datagrams leave at once. Fixed for the link's life."""
+        return not isinstance(self.io, _DatagramIO)
+
     def service(self, t_ns: int | None = None) -> None:
         if t_ns is not None and isinstance(self.io, _StreamIO):
             self.io.now_ns = t_ns
