@@ -169,7 +169,9 @@ class SlcanPtyTransport:
         return True
 
     def service(self, t_ns: int) -> None:
-        self.port.service(t_ns)
+        port = self.port
+        if port.tx_queue or port.reply_queue:  # its idle_output, inline: most ticks, nothing
+            port.service(t_ns)
 
     def endpoint(self) -> dict[str, Any]:
         return {
