@@ -145,6 +145,8 @@ class MavlinkEndpoint(Device):
                 poller=ctx.poller,
             )
         )
+        #: a UDP link's service moves nothing (datagrams leave at once): not called per tick
+        self._link_paced = self.link.paced
 
     # --- the Device hooks ------------------------------------------------------------------
 
@@ -163,6 +165,16 @@ class MavlinkEndpoint(Device):
     def on_reading(self, sensor: str, reading: Any, t_ns: int) -> None:
         if not self.telemetry.update(sensor, reading, t_ns):
             self.count("readings_ignored")
+
+    def service(self, t_ns: int) -> None:
+        # Device.service (emit, then the link's output), without the emit call on the ticks
+        # with nothing due and nothing waiting: most of them
+        if self.closed:
+            return
+        if t_ns >= self.schedule.next_due_ns or self._backlog or self._requested or self._delayed:
+            self.emit(t_ns)
+        if self._link_paced:
+            self.link.service(t_ns)
 
     def emit(self, t_ns: int) -> None:
         if (

@@ -127,8 +127,13 @@ class SerialSensorDevice(Device):
         # its output is what on_reading queued on its one port (no emit of its own): most
         # ticks, nothing; else the port's service, without Device.service's loop around it
         port = self.port
-        if not port.idle_output and not self.closed:
+        if (port.tx_queue or port.reply_queue) and not self.closed:  # idle_output, inline
             port.service(t_ns)
+
+    def service_gate(self) -> PtyPort:
+        # service above moves only this port's queues: with both empty (six of the seven
+        # serial sensors most ticks) the emulator need not call it
+        return self.port
 
     # --- input -------------------------------------------------------------------------
 

@@ -99,6 +99,10 @@ class Emulator:
         # descriptors are its ptys' masters and its sockets, fixed for the run: asked once.
         self._inputs = [(dev, dev.input_fds()) for dev in self.devices]
         self._always_polled = [dev for dev, fds in self._inputs if fds is None]
+        # output: each device with its service gate (Device.service_gate), asked once; a
+        # gated device's service is called only on a tick when the gate's port has bytes or
+        # answers queued (what that service tests first), in device order as before
+        self._services = [(dev, dev.service_gate()) for dev in self.devices]
         self._last_events: dict[int, int] | None = None
         self._subscribers: dict[str, list[Device]] = {}
         for dev in self.devices:
@@ -119,7 +123,7 @@ class Emulator:
         self._perf = time.perf_counter_ns
         self._since_pump = 0
         self._pump_busy_ns = PUMP_BUSY_FLOOR_NS
-        self._record_phases = self.scheduler.stats.record_phases
+        self._record_phases = self.scheduler.stats.append_phases
         self.last_summary: TickSummary | None = None
         #: called after each second's summary: (t_ns, summary, missed ticks so far)
         self.second_hooks: list[Callable[[int, TickSummary, int], None]] = []
@@ -172,8 +176,9 @@ class Emulator:
                 for dev in subscribers[name]:
                     for _ in range(repeat):  # a sensor.wrong_rate above 1: it talks too fast
                         dev.on_reading(name, reading, t_ns)
-        for dev in devices:
-            dev.service(t_ns)
+        for dev, gate in self._services:
+            if gate is None or gate.tx_queue or gate.reply_queue:
+                dev.service(t_ns)
         t4 = perf()
         # one pipe write per few ticks: each write wakes the recorder process (~8 µs)
         since = self._since_pump + 1
@@ -185,7 +190,7 @@ class Emulator:
         else:
             t5 = t4
         self._since_pump = since
-        self._record_phases(t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4, jobs.mask)
+        self._record_phases((t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4, jobs.mask))
 
     def _fault_edges(self, t_ns: int) -> None:
         faults = self.faults

@@ -196,11 +196,16 @@ class PtyPort:
         self.max_bytes_per_read = max(RX_FIFO_BYTES, 2 * baud // 10_000)
         self._rx_line_ns: int | None = None  # when the last byte read would have arrived
 
-        self._queue: deque[tuple[bytes, int]] = deque()  # (bytes, when their first bit starts)
+        #: output on its way: (bytes, when their first bit starts). Public for reading only
+        #: (a device's service tests ``tx_queue or reply_queue`` inline, what
+        #: :attr:`idle_output` tests, without a property's call every tick); only this class
+        #: changes it
+        self.tx_queue: deque[tuple[bytes, int]] = deque()
         self._queued = 0
         self._tail_ns = 0  # when the last queued byte will have left the line
-        #: answers waiting for a gap; when the device's next own output is expected
-        self._replies: deque[_Reply] = deque()
+        #: answers waiting for a gap (read-only outside this class, like tx_queue); when the
+        #: device's next own output is expected
+        self.reply_queue: deque[_Reply] = deque()
         self._last_write_ns: int | None = None
         self._error_window_s = -1
         self._errors_in_window = 0
@@ -303,7 +308,20 @@ class PtyPort:
         if not data:
             return None
         self._last_write_ns = t_ns
-        return self._schedule(data, t_ns, t_ns + self.max_delay_ns)
+        n = len(data)
+        if self.faults is not None or self._queued + n > self.max_queue:
+            return self._schedule(data, t_ns, t_ns + self.max_delay_ns)
+        # _schedule without injected faults, written in (a sentence every tick: the ADXL202)
+        tail = self._tail_ns
+        start = t_ns if t_ns > tail else tail
+        end = start + n * self.byte_ns
+        if end > t_ns + self.max_delay_ns:
+            self.dropped_late += n
+            return None
+        self._tail_ns = end
+        self.tx_queue.append((data, start))
+        self._queued += n
+        return start, end
 
     def _schedule(self, data: bytes, t_ns: int, deadline_ns: int) -> tuple[int, int] | None:
         if self._queued + len(data) > self.max_queue:
@@ -324,7 +342,7 @@ class PtyPort:
             self.dropped_late += len(data)
             return None
         self._tail_ns = end
-        self._queue.append((data, start))
+        self.tx_queue.append((data, start))
         self._queued += len(data)
         return start, end
 
@@ -343,7 +361,7 @@ class PtyPort:
                 self.dropped_error_replies += 1
                 return
             self._errors_in_window += 1
-        replies = self._replies
+        replies = self.reply_queue
         if len(replies) >= MAX_PENDING_REPLIES:
             victim = next((r for r in replies if r.error), None)
             if victim is None and error:
@@ -364,32 +382,51 @@ class PtyPort:
 
     @property
     def pending_replies(self) -> int:
-        return len(self._replies)
+        return len(self.reply_queue)
 
     @property
     def idle_output(self) -> bool:
         """Nothing queued and no answer waiting: :meth:`service` would do nothing."""
-        return not self._queue and not self._replies
+        return not self.tx_queue and not self.reply_queue
 
     def service(self, t_ns: int) -> int:
         """Release the bytes whose last bit has left the line by ``t_ns``; returns how many.
         Then put waiting answers into the gap before the device's next output."""
-        queue = self._queue
-        released = self._release(t_ns) if queue else 0
-        if self._replies:
+        queue = self.tx_queue
+        released = 0
+        if queue:
+            # _release's first case written in (a sentence all gone, alone or with the next
+            # not yet on the line: the ADXL202's record at every tick), else _release
+            data, start = queue[0]
+            n = len(data)
+            byte_ns = self.byte_ns
+            if (t_ns - start) // byte_ns >= n and (
+                len(queue) == 1 or (n >= TX_TRIGGER_BYTES and t_ns - queue[1][1] < byte_ns)
+            ):
+                queue.popleft()
+                self._queued -= n
+                self._emit(data)
+                released = n
+            else:
+                released = self._release(t_ns)
+        if self.reply_queue:
             self._answer(t_ns)
         return released
 
     def _release(self, t_ns: int) -> int:
-        queue, byte_ns = self._queue, self.byte_ns
-        if len(queue) == 1:  # the usual case: one sentence queued, maybe all of it gone
-            data, start = queue[0]
-            n = len(data)
-            if (t_ns - start) // byte_ns >= n:  # what the passes below do with it
-                queue.popleft()
-                self._queued -= n
-                self._emit(data)
-                return n
+        queue, byte_ns = self.tx_queue, self.byte_ns
+        data, start = queue[0]
+        n = len(data)
+        if (t_ns - start) // byte_ns >= n and (
+            len(queue) == 1  # the usual case: one sentence queued, all of it gone
+            # or the next one queued this tick, not a bit of it on the line yet (the ADXL202's
+            # record at 1 kHz: written before the tick's service): the head leaves alone
+            or (n >= TX_TRIGGER_BYTES and t_ns - queue[1][1] < byte_ns)
+        ):  # what the passes below do with it
+            queue.popleft()
+            self._queued -= n
+            self._emit(data)
+            return n
         done = 0  # bytes whose last bit has left by t_ns (a first pass: nothing changes)
         for data, start in queue:
             n = (t_ns - start) // byte_ns
@@ -421,7 +458,7 @@ class PtyPort:
         return released
 
     def _answer(self, t_ns: int) -> None:
-        replies = self._replies
+        replies = self.reply_queue
         while replies and t_ns - replies[0].t_ns > self.max_delay_ns:  # too late to matter
             if replies.popleft().error:
                 self.dropped_error_replies += 1
@@ -520,9 +557,9 @@ class PtyPort:
         os.close(self._fd)
         self._fd = -1
         self.connected = False
-        self._queue.clear()
+        self.tx_queue.clear()
         self._queued = 0
-        self._replies.clear()
+        self.reply_queue.clear()
 
     def resume(self) -> None:
         if self.closed or self._fd >= 0:
