@@ -87,6 +87,17 @@ _CULL_GRID: Final = (8, 6)
 _LIGHT, _SCALE, _Y0 = 0, 3, 4
 _ROWS: Final = 5
 _INV_LN2: Final = 1.0 / math.log(2.0)
+
+
+def _copy_to_np(
+    src: NDArray[np.float32], mask: NDArray[np.uint8], dst: NDArray[np.float32]
+) -> None:
+    """dst = src where mask is set, as cv2.copyTo does (the same bits: a copy, no arithmetic)."""
+    np.copyto(dst, src, where=mask != 0)
+
+
+#: dst = src where mask: cv2.copyTo, whose Python binding OpenCV 3.4 (the floor) lacks
+_copy_to = getattr(cv2, "copyTo", None) or _copy_to_np
 # the work arrays, each name an array of its own or another's that is dead by then: a frame
 # streams fewer distinct megabytes through the caches (after the texture read, its
 # coordinates' arrays carry the light)
@@ -268,8 +279,8 @@ class Renderer:
                 cv2.max(w, tmp, dst=w)
                 np.bitwise_and(mask, np.uint8(j << _LEVEL_BITS), out=step)
                 cv2.max(pick, step, dst=pick)
-                cv2.copyTo(self._affine(nul[j], tmp), mask, cu)
-                cv2.copyTo(self._affine(nvl[j], tmp), mask, cv)
+                _copy_to(self._affine(nul[j], tmp), mask, cu)
+                _copy_to(self._affine(nvl[j], tmp), mask, cv)
         np.maximum(w, MIN_INVERSE_DEPTH, out=w)
         depth = np.divide(1.0, w, out=b["depth"])
         cv2.multiply(cu, depth, dst=cu)
@@ -305,7 +316,7 @@ class Renderer:
             light = t[_LIGHT : _LIGHT + 3, self._rows]
             self._plane_light(lits, light[:, seen[0] if seen else 0], direct)
             for j, mask in zip(seen[1:], self._masks, strict=False):
-                cv2.copyTo(self._plane_light(lits, light[:, j], coef), mask, direct)
+                _copy_to(self._plane_light(lits, light[:, j], coef), mask, direct)
             cv2.accumulateProduct(direct, tex, veil)
             return veil
         out = self._rgb
@@ -351,7 +362,7 @@ class Renderer:
         cv2.addWeighted(log_w, -2.0 * _INV_LN2, self._lod_base, 1.0, neg_log2_s[first], dst=lod)
         for j, mask in zip(seen[1:], self._masks, strict=False):
             cv2.addWeighted(log_w, -2.0 * _INV_LN2, self._lod_base, 1.0, neg_log2_s[j], dst=frac)
-            cv2.copyTo(frac, mask, lod)
+            _copy_to(frac, mask, lod)
         np.clip(lod, 0.0, LEVELS - 1.0, out=lod)
         np.copyto(level, lod, casting="unsafe")  # ⌊lod⌋ (lod ≥ 0)
         cv2.min(level, LEVELS - 2, dst=level)  # (numpy's, with a scalar: 10x slower)

@@ -73,6 +73,21 @@ def test_the_same_seed_gives_the_same_pixels_and_another_seed_other_noise() -> N
     assert abs(diff.mean()) < 0.1 and diff.std() == pytest.approx(2 * math.sqrt(2), rel=0.1)
 
 
+@pytest.mark.parametrize("color", ["mono", "rgb"])
+def test_the_masked_copy_without_cv2_copyto_gives_the_same_pixels(
+    color: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """OpenCV 3.4, the floor, has no cv2.copyTo: the renderer's numpy stand-in must give the
+    very pixels it gives, RGB and mono, a pose with several planes in view (tank corner)."""
+    from hilbridge.vision import render
+
+    eta = (1.0, 0.3, 2.0, 0.05, -0.1, 0.4)
+    spec = replace(AT_CO, color=color)
+    made = renderer(spec, seed=5).render_pair(eta, 17)
+    monkeypatch.setattr(render, "_copy_to", render._copy_to_np)
+    assert _hash(renderer(spec, seed=5).render_pair(eta, 17)) == _hash(made)
+
+
 def test_both_eyes_differ_only_by_the_baseline() -> None:
     """Noise off, the right eye of a pose is the left eye moved B to the right."""
     quiet = replace(AT_CO, noise_sigma_dn=0.0)
