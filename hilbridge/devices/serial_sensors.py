@@ -127,7 +127,7 @@ class SerialSensorDevice(Device):
         # its output is what on_reading queued on its one port (no emit of its own): most
         # ticks, nothing; else the port's service, without Device.service's loop around it
         port = self.port
-        if (port.tx_queue or port.reply_queue) and not self.closed:  # idle_output, inline
+        if (port.tx_queue or port.reply_queue) and not self.closed:  # most ticks: nothing queued
             port.service(t_ns)
 
     def service_gate(self) -> PtyPort:

@@ -197,9 +197,8 @@ class PtyPort:
         self._rx_line_ns: int | None = None  # when the last byte read would have arrived
 
         #: output on its way: (bytes, when their first bit starts). Public for reading only
-        #: (a device's service tests ``tx_queue or reply_queue`` inline, what
-        #: :attr:`idle_output` tests, without a property's call every tick); only this class
-        #: changes it
+        #: (a device's service tests ``tx_queue or reply_queue`` inline: both empty, this
+        #: port's :meth:`service` would do nothing); only this class changes it
         self.tx_queue: deque[tuple[bytes, int]] = deque()
         self._queued = 0
         self._tail_ns = 0  # when the last queued byte will have left the line
@@ -383,11 +382,6 @@ class PtyPort:
     @property
     def pending_replies(self) -> int:
         return len(self.reply_queue)
-
-    @property
-    def idle_output(self) -> bool:
-        """Nothing queued and no answer waiting: :meth:`service` would do nothing."""
-        return not self.tx_queue and not self.reply_queue
 
     def service(self, t_ns: int) -> int:
         """Release the bytes whose last bit has left the line by ``t_ns``; returns how many.

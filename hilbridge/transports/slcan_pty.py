@@ -170,7 +170,7 @@ class SlcanPtyTransport:
 
     def service(self, t_ns: int) -> None:
         port = self.port
-        if port.tx_queue or port.reply_queue:  # its idle_output, inline: most ticks, nothing
+        if port.tx_queue or port.reply_queue:  # most ticks, nothing queued
             port.service(t_ns)
 
     def endpoint(self) -> dict[str, Any]:
