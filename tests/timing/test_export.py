@@ -147,7 +147,12 @@ def test_csv_export(can_log: Path, tmp_path: Path) -> None:
     assert truth[1]["log_time_ns"] == str(MS) and float(truth[1]["t"]) == 0.001
     with open(paths["/events"], newline="") as f:
         events = list(csv.DictReader(f))
-    assert "timestamp.sec" in events[0] and events[0]["message"] == "run: started"
+    # the camera's start note also has model time 0 and comes over its own pipe: its place
+    # among the t = 0 events is by arrival, so the run's own events are checked
+    ours = [e for e in events if e["name"] == "hilbridge"]
+    assert "timestamp.sec" in events[0] and ours[0]["message"] == "run: started"
+    assert ours[0]["log_time_ns"] == "0"
+    assert any(e["name"] == "camera" and e["message"].startswith("camera: serving") for e in events)
     with open(paths["/bus/serial/compass/tx"], newline="") as f:
         compass = list(csv.DictReader(f))
     assert compass[0]["text"].startswith("$C") and int(compass[0]["wire_end_ns"]) > 0
