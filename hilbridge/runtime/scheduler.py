@@ -50,8 +50,10 @@ class Overrun:
 class Scheduler:
     """Runs ``tick(t_ns)`` every ``period_ns`` of model time on ``clock``.
 
-    ``on_second(t_ns, summary)`` receives each second's tick statistics; ``on_overrun`` each
-    overrun. Both run on the tick's thread, after the tick's work, so keep them light.
+    ``on_second(t_ns, summary)`` receives each second's tick statistics (``t_ns`` the
+    second's end), a few ticks later: the roll is done a sort at a time in the gaps after
+    ticks with time to spare (:meth:`SecondRoll.step`). ``on_overrun`` receives each overrun.
+    Both run on the tick's thread, after a tick's work, so keep them light.
     """
 
     def __init__(
@@ -124,9 +126,14 @@ class Scheduler:
                         self.missed += 1
                     if self.on_overrun is not None:
                         self.on_overrun(self._overrun(k - 1, deadline, lateness, work, cpu))
-                if deadline >= roll.next_ns:  # a second's end: its statistics rolled
+                if deadline >= roll.next_ns:  # a second's end: its ticks taken for the roll
                     t_roll = now()
-                    roll(deadline)
+                    roll.start(deadline)
+                    self._mark(k, "roll", now() - t_roll)
+                elif roll.pending and lateness + work < period // 2:
+                    # the rest of the roll, a sort at a time, between ticks with time to spare
+                    t_roll = now()
+                    roll.step()
                     self._mark(k, "roll", now() - t_roll)
                 elif (
                     not self.gc_in_loop
@@ -136,6 +143,7 @@ class Scheduler:
                     t_gc = now()
                     gc.collect(0)
                     self._mark(k, "gc", now() - t_gc)
+        roll.finish()
         stats.roll()
         return stats.run_summary()
 

@@ -169,32 +169,50 @@ class TickStats:
         return got
 
     def roll(self) -> TickSummary:
-        """Summary of the ticks since the last roll (one second's worth), folded into the run."""
-        stalls = _stalls(self._late)
-        late = sorted(self._late)
-        work = sorted(self._work)
+        """Summary of the ticks since the last roll (one second's worth), folded into the run:
+        :meth:`roll_steps` all at once."""
+        steps = self.roll_steps()
+        for got in steps:
+            if got is not None:
+                return got
+        raise AssertionError("roll_steps ended without its summary")  # pragma: no cover
+
+    def roll_steps(self) -> Iterator[TickSummary | None]:
+        """:meth:`roll` in pieces of one sort each, for the real-time loop to run between
+        ticks with time to spare (all at once it takes 0.5–1.5 ms here: a late tick every
+        second). The first step takes the second's ticks (those recorded after it count in
+        the next second) and costs a list copy; each later step yields None, the last the
+        summary, with the run's figures and the phase mixes' reference updated."""
+        late, work, overruns = self._late, self._work, self._overruns
+        self._late, self._work, self._overruns = [], [], 0
+        rows = self._rows.copy()
+        self._rows.clear()  # the same list: append_phases stays bound to it
+        yield None
+        stalls = _stalls(late)
+        late.sort()
+        yield None
+        work.sort()
+        p50: dict[str, int] = {}
+        p99: dict[str, int] = {}
+        for i, name in enumerate(PHASES if rows else ()):
+            yield None
+            ordered = sorted([r[i] for r in rows])
+            p50[name], p99[name] = _quantile(ordered, 0.5), _quantile(ordered, 0.99)
         if late:
             self._run_max_late = max(self._run_max_late, late[-1])
             self._run_max_work = max(self._run_max_work, work[-1])
         self._run_ticks += len(late)
-        self._run_overruns += self._overruns
+        self._run_overruns += overruns
         self._run_stalls = [a + b for a, b in zip(self._run_stalls, stalls, strict=True)]
-        p50: dict[str, int] = {}
-        p99: dict[str, int] = {}
-        rows = self._rows
         if rows:
-            for name, col in zip(PHASES, zip(*rows, strict=True), strict=False):
-                ordered = sorted(col)
-                p50[name], p99[name] = _quantile(ordered, 0.5), _quantile(ordered, 0.99)
             self.last_phase_p50 = tuple(p50.values())
             self._second_phases.append((p50, p99))
-            self._ref.insert(0, rows.copy())
+            self._ref.insert(0, rows)
             del self._ref[MIX_SECONDS:]
             self._mix_p50 = {}
-            rows.clear()
-        summary = TickSummary(
+        yield TickSummary(
             ticks=len(late),
-            overruns=self._overruns,
+            overruns=overruns,
             lateness_p50_ns=_quantile(late, 0.5),
             lateness_p99_ns=_quantile(late, 0.99),
             lateness_p999_ns=_quantile(late, 0.999),
@@ -208,8 +226,6 @@ class TickStats:
             phase_p50_ns=p50,
             phase_p99_ns=p99,
         )
-        self._late, self._work, self._overruns = [], [], 0
-        return summary
 
     def run_summary(self) -> TickSummary:
         """The whole run so far (from the per-second rolls), quantiles at 100 ns resolution."""
@@ -260,16 +276,50 @@ class SecondRoll:
         self.stats = stats
         self.on_second = on_second
         self.next_ns = (t_ns // NS_PER_S + 1) * NS_PER_S
+        self._steps: Iterator[TickSummary | None] | None = None
+        self._t_ns = 0
 
     def __call__(self, t_ns: int) -> bool:
-        """Roll if ``t_ns`` has reached the next second; whether it did."""
+        """Roll if ``t_ns`` has reached the next second, all at once; whether it did."""
+        if not self.start(t_ns):
+            return False
+        self.finish()
+        return True
+
+    def start(self, t_ns: int) -> bool:
+        """If ``t_ns`` has reached the next second, take its ticks (the roll's first step:
+        cheap) and leave the rest :attr:`pending` for :meth:`step`; whether it did. A roll
+        still pending from the second before is finished first."""
         if t_ns < self.next_ns:
             return False
+        self.finish()
         self.next_ns += NS_PER_S
-        summary = self.stats.roll()
-        if self.on_second is not None:
-            self.on_second(t_ns, summary)
+        self._t_ns = t_ns
+        self._steps = self.stats.roll_steps()
+        next(self._steps)
         return True
+
+    @property
+    def pending(self) -> bool:
+        """A roll started and not yet handed to ``on_second``."""
+        return self._steps is not None
+
+    def step(self) -> None:
+        """One more piece of the pending roll (one sort); the last hands the summary to
+        ``on_second``, with the model time of the second's end."""
+        steps = self._steps
+        if steps is None:
+            return
+        summary = next(steps)
+        if summary is not None:
+            self._steps = None
+            if self.on_second is not None:
+                self.on_second(self._t_ns, summary)
+
+    def finish(self) -> None:
+        """The pending roll's remaining steps, at once."""
+        while self._steps is not None:
+            self.step()
 
 
 @contextlib.contextmanager

@@ -112,21 +112,50 @@ def test_fast_clock_reports_no_cpu_time() -> None:
 
 
 def test_an_overrun_says_what_the_loop_did_before_it() -> None:
-    """The second's roll runs between two ticks: a slow one (here its hook sleeps 3 ms) makes
-    the next tick late, and that tick's overrun says so, with how long the roll took."""
+    """The second's roll runs between ticks: a slow step of it (here its hook sleeps 3 ms)
+    makes the next tick late, and that tick's overrun says so, with how long the step took."""
     import time
 
     got: list[Overrun] = []
-    s = Scheduler(
-        RealtimeClock(),
-        MS,
-        lambda t: None,
-        on_second=lambda t, summ: time.sleep(0.003),
-        on_overrun=got.append,
-    )
+    seconds: list[int] = []
+
+    def on_second(t_ns: int, summary: TickSummary) -> None:
+        seconds.append(t_ns)
+        time.sleep(0.003)
+
+    s = Scheduler(RealtimeClock(), MS, lambda t: None, on_second=on_second, on_overrun=got.append)
     s.run(end_ns=1_100 * MS)
-    after_roll = [o for o in got if o.tick == 1_001]
-    assert after_roll and after_roll[0].after == "roll"
-    assert after_roll[0].after_ns >= 3 * MS and after_roll[0].lateness_ns >= 2 * MS
-    # the ticks behind it carry no roll of their own
-    assert all(o.after != "roll" for o in got if o.tick != 1_001)
+    assert seconds == [1_000 * MS]  # the second's end, whenever its summary was ready
+    after_roll = [o for o in got if o.after == "roll" and o.after_ns >= 3 * MS]
+    assert len(after_roll) == 1 and after_roll[0].lateness_ns >= 2 * MS
+    # the hook runs in the roll's last step, a few gaps after the second's end
+    assert 1_001 <= after_roll[0].tick <= 1_020
+    # the other steps are short: no overrun of theirs says it came after a long roll
+    assert all(o.after_ns < 3 * MS for o in got if o is not after_roll[0])
+
+
+def test_the_roll_runs_a_piece_per_gap_and_gives_what_it_gave_at_once() -> None:
+    """The real-time loop's roll, spread over the gaps between ticks, gives the summary the
+    whole roll gives for the same ticks; the ticks after the second's end count in the next."""
+    from hilbridge.runtime.stats import SecondRoll, TickStats
+
+    def filled(n: int) -> TickStats:
+        st = TickStats()
+        for i in range(n):
+            st.record((i * 7919) % 1_300_000, 50_000 + (i * 104_729) % 40_000, i % 97 == 0)
+            st.append_phases((*((i * p) % 9_000 for p in (3, 5, 7, 11, 13)), i % 4))
+        return st
+
+    whole = filled(1_000).roll()
+    got: list[tuple[int, TickSummary]] = []
+    st = filled(1_000)
+    roll = SecondRoll(st, lambda t, summ: got.append((t, summ)))
+    assert roll.start(1_000 * MS) and roll.pending
+    st.record(5, 6, False)  # a tick after the second's end: the next second's
+    steps = 1
+    while roll.pending:
+        roll.step()
+        steps += 1
+    assert got == [(1_000 * MS, whole)]
+    assert steps >= 7  # a sort per step: the lateness, the work and each phase
+    assert st.roll().ticks == 1 and st.run_summary().ticks == 1_001
