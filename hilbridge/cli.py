@@ -289,11 +289,12 @@ def _add_run(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )
     p.add_argument(
         "--wait",
-        choices=("hybrid", "sleep"),
+        choices=("hybrid", "sleep", "spin"),
         default=None,
         help="how the real-time loop waits for each deadline: hybrid (default) sleeps, then "
         "spins the last 0.5 ms (about half a core); sleep only sleeps (no spin, later by "
-        "~0.1 ms median, milliseconds at p99.9: a shared machine or CI); default: "
+        "~0.1 ms median, milliseconds at p99.9: a shared machine or CI); spin never sleeps (a "
+        "whole core: for a loop with a processor to itself, no late wake-ups); default: "
         "$HILBRIDGE_WAIT, else hybrid",
     )
     p.add_argument("--seed", type=seed, default=0, help="seed of every random stream (default 0)")

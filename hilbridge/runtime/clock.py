@@ -10,6 +10,9 @@ model-time deadline into waiting:
   spin costs about half a core at 1 kHz; the ``sleep`` wait (``hilbridge run --wait sleep``,
   or ``HILBRIDGE_WAIT=sleep`` in the environment) gives that back and takes the sleep's
   lateness: for a shared machine or a CI runner, where the spin only takes a core from others.
+  The ``spin`` wait (``--wait spin``) never sleeps: a whole core, for a loop that has a
+  processor to itself; it waits as the platform's own probe does (benchmarks/bench_platform.py),
+  so no late wake-up from a sleep adds to what the platform takes.
 * :class:`FastClock` does not wait at all: the identical loop runs as fast as it can
   (``--clock fast``: batch jobs, CI, re-simulation).
 
@@ -27,9 +30,12 @@ DEFAULT_SPIN_NS = 500_000
 #: read the thread CPU clock in a wait only with at least this long to spare
 _CPU_READ_ROOM_NS = 50_000
 
-Wait = Literal["hybrid", "sleep"]
-#: how a real-time clock waits for a deadline: sleep, then spin (default); or sleep only
-WAITS: Final[tuple[Wait, ...]] = ("hybrid", "sleep")
+Wait = Literal["hybrid", "sleep", "spin"]
+#: how a real-time clock waits for a deadline: sleep, then spin (default); sleep only; or spin
+#: only (never sleeps: a whole core)
+WAITS: Final[tuple[Wait, ...]] = ("hybrid", "sleep", "spin")
+#: the spin of the ``spin`` wait: longer than any wait, so it never sleeps
+_SPIN_ALWAYS_NS = 1 << 62
 #: the environment variable that chooses the wait when no option does (child processes
 #: inherit it: a test suite or a CI job sets it once)
 WAIT_ENV: Final = "HILBRIDGE_WAIT"
@@ -45,7 +51,7 @@ def resolve_wait(option: str | None = None) -> Wait:
         if not value:
             return "hybrid"
     if value not in WAITS:
-        raise ValueError(f"{where}: unknown wait {value!r} (hybrid or sleep)")
+        raise ValueError(f"{where}: unknown wait {value!r} (hybrid, sleep or spin)")
     return value
 
 
@@ -76,18 +82,20 @@ class RealtimeClock:
 
     ``wait="sleep"`` sleeps the whole wait and spins not at all: no CPU between ticks, a later
     wake-up. It then reads no thread CPU clock either (that read costs a system call, which a
-    sleep has no spare spin to hide in), so an overrun's report lacks its on-CPU share."""
+    sleep has no spare spin to hide in), so an overrun's report lacks its on-CPU share.
+    ``wait="spin"`` spins the whole wait: never asleep, a whole core."""
 
     #: the wall clock: a tick's wall time can be compared with its thread's CPU time
     realtime = True
 
     def __init__(self, spin_ns: int = DEFAULT_SPIN_NS, wait: Wait = "hybrid") -> None:
         if wait not in WAITS:
-            raise ValueError(f"unknown wait {wait!r} (hybrid or sleep)")
+            raise ValueError(f"unknown wait {wait!r} (hybrid, sleep or spin)")
         self.wait = wait
-        #: the sleep wait is the hybrid one with nothing left to spin
-        self.spin_ns = spin_ns if wait == "hybrid" else 0
-        self._read_cpu = wait == "hybrid"
+        #: the sleep wait is the hybrid one with nothing left to spin, the spin wait the one
+        #: with nothing left to sleep
+        self.spin_ns = {"hybrid": spin_ns, "sleep": 0, "spin": _SPIN_ALWAYS_NS}[wait]
+        self._read_cpu = wait != "sleep"
         self._t0 = time.perf_counter_ns()
         #: the thread's CPU time and the model time, read in the wait before its spin (with
         #: time to spare: a thread_time_ns() call costs 4–11 µs here, a system call, so it

@@ -38,6 +38,7 @@ def _run(tmp: Path, name: str, *args: str, env: dict[str, str]) -> dict[str, dic
     [
         (("--wait", "sleep"), "", "sleep"),
         (("--wait", "hybrid"), "sleep", "hybrid"),  # the option wins
+        (("--wait", "spin"), "", "spin"),
         ((), "sleep", "sleep"),
         ((), "", "hybrid"),  # the default
     ],
@@ -72,5 +73,5 @@ def test_a_bad_wait_in_the_environment_is_one_line_naming_it(tmp_path: Path) -> 
         env={"HILBRIDGE_WAIT": "spinning"},
     )
     assert r.returncode == 1
-    assert "HILBRIDGE_WAIT: unknown wait 'spinning' (hybrid or sleep)" in r.stderr
+    assert "HILBRIDGE_WAIT: unknown wait 'spinning' (hybrid, sleep or spin)" in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1 and not out.exists()
