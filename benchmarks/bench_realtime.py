@@ -96,7 +96,9 @@ tick). The gap probe never sleeps, so its processor never idles: it is the issue
 not a like-for-like one for a loop that sleeps between ticks. ``--spin-us N`` adds a column,
 in turn with the others: the bridge whose clock spins N µs before each deadline instead of
 500 (N ≥ 1000: it never sleeps, at the price of a whole core), to test whether the sleep's
-wake-up is where the stalls come from.
+wake-up is where the stalls come from. ``--run-args '--wait spin'`` runs the bridge's windows
+with the loop that never sleeps (``hilbridge run --wait spin``: a whole core, the gap probe's
+own wait), the like-for-like comparison with the gap probe.
 """
 
 from __future__ import annotations
@@ -700,12 +702,16 @@ _OVERRUN = (
 _PHASE_NAMES = ("input", "plant", "sensors", "devices", "logging")
 
 
-def stall_sources(overruns: dict[int, dict[str, Any]], devices: list[str]) -> dict[str, int]:
+def stall_sources(
+    overruns: dict[int, dict[str, Any]], devices: list[str], sleeps: bool = True
+) -> dict[str, int]:
     """Where the time went for each tick late by > 1 ms that starts a stall (the tick before
     it was not): the tick before ran long (which phase, beyond its mix's median, and which
     jobs ran in it), the loop's roll or gc pass between the two, or the wait itself — its
     thread preempted in the spin (CPU time under half the wall time), or woken late from the
-    sleep (on the CPU from the spin on: the time went before it)."""
+    sleep (on the CPU from the spin on: the time went before it); for a loop that never
+    sleeps (``sleeps`` false: ``--wait spin``), stalled in the spin while on the CPU as the
+    guest sees it (the hypervisor's time, which the guest's CPU clock counts as its own)."""
     out: dict[str, int] = defaultdict(int)
     for k, o in overruns.items():
         if o["late"] <= 1000:
@@ -726,10 +732,22 @@ def stall_sources(overruns: dict[int, dict[str, Any]], devices: list[str]) -> di
             where = "after the roll" if "roll" in o["after"] else "after a gc pass"
         elif o.get("cpu") is not None and int(o["cpu"]) < 0.5 * int(o["wall"]):
             where = "in the wait: preempted in the spin"
-        else:
+        elif sleeps:
             where = "in the wait: woken late from the sleep"
+        else:
+            where = "in the wait: stalled in the spin, on the CPU as the guest sees it"
         out[where] += 1
     return dict(out)
+
+
+def _never_sleeps(args: argparse.Namespace, spin_us: float | None) -> bool:
+    """Whether the bridge's loop spins its whole wait: ``--wait spin`` among the bridge's
+    options, or a diagnostic spin of a whole period or more."""
+    opts = args.run_args.split()
+    spin = any(a == "--wait=spin" for a in opts) or any(
+        a == "--wait" and b == "spin" for a, b in itertools.pairwise(opts)
+    )
+    return spin or (spin_us is not None and spin_us >= 1000)
 
 
 def bridge_window(
@@ -749,6 +767,7 @@ def bridge_window(
         cmd[1:3] = ["-c", SPIN_WRAPPER % round(spin_us * 1e3)]
     cmd += ["--endpoints", str(ep_file), "--run-dir", str(tmp / "run")]
     cmd += ["--duration", str(args.window + 2), "--rt-priority", str(args.rt_priority)]
+    cmd += args.run_args.split()  # e.g. --wait spin
     emu, pin = start_bridge(cmd, env, REPO, ep_file)
     devices = list(json.loads(ep_file.read_text())["devices"])
     client = None
@@ -786,7 +805,7 @@ def bridge_window(
         "max_ns": max(t["lateness_max_ns"] for t in ticks),
         "missed": ticks[-1]["missed_total"] - every[0].data["missed_total"],
         "classes": dict(classes),
-        "sources": stall_sources(overruns, devices),
+        "sources": stall_sources(overruns, devices, sleeps=not _never_sleeps(args, spin_us)),
     }
     for _, key in STALL_MS:
         out[key] = sum(t.get(f"stalls_over_{key}", 0) for t in ticks)
@@ -850,7 +869,9 @@ def against_platform(args: argparse.Namespace) -> None:
     total = {side: _sum_windows(w) for side, w in sides.items()}
     minutes = {side: total[side]["seconds"] / 60 for side in sides}
     print(
-        f"\n{pairs} rounds of {args.window:g} s windows, rt-priority {args.rt_priority}: "
+        f"\n{pairs} rounds of {args.window:g} s windows, rt-priority {args.rt_priority}"
+        + (f", the bridge with {args.run_args}" if args.run_args else "")
+        + ": "
         + ", ".join(f"{side} {total[side]['seconds']:g} s" for side in sides)
     )
     names = {"probe": "platform probe"}
@@ -970,7 +991,12 @@ def main() -> None:
         help="another commit's work tree: compare its `hilbridge run` with this checkout's, "
         "interleaved (a speed guard); target: work p50/p99 within 5 %%",
     )
-    ap.add_argument("--run-args", default="", help="--baseline: options of this side's run")
+    ap.add_argument(
+        "--run-args",
+        default="",
+        help="--baseline: options of this side's run; --against-platform: of the bridge's "
+        "windows (e.g. '--wait spin')",
+    )
     ap.add_argument("--baseline-run-args", default="", help="--baseline: the baseline's")
     ap.add_argument("--pairs", type=int, default=3, help="--foxglove, --camera, --baseline: pairs")
     ap.add_argument(
