@@ -80,8 +80,9 @@ Then every overrun tick of the bridge by its class (``/events``, the rule of
 :func:`hilbridge.runtime.stats.classify_overrun`: descheduled, stretched, late start, own),
 each tick against the medians of the ticks with its *phase mix* (the same jobs ran: the same
 devices sent output, readings handed over, input handled, the recorder pumped) over the last
-two seconds: stretched = on the CPU, its work ≥ 3× its mix's medians; own = its mix's medians
-themselves over the period, or its work over the period at its mix's pace.
+two seconds: stretched = on the CPU, its work ≥ 3× its mix's medians, or the phases at ≥ 3×
+their own medians hold its overrun (at their usual pace it would have fit); own = its mix's
+medians themselves over the period, or its work over the period at its mix's pace.
 Targets: the bridge's rate of stalls over 1 ms not significantly above the probe's (the
 intervals overlap); own overruns: 0.
 For each bridge tick late by more than 1 ms that starts a stall, where its time went (from

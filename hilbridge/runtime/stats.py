@@ -346,8 +346,11 @@ def frozen_gc(*, disable: bool = True) -> Iterator[None]:
 #: time (what the thread CPU clock says from before the spin to the tick's end)
 DESCHEDULED_BELOW = 0.5
 #: … *stretched* when, on the CPU, its work is at least this many times the medians of its
-#: phase mix's phases
+#: phase mix's phases (the whole tick), or one phase's work this many times its own median
 STRETCHED_AT = 3.0
+#: a phase's median below this counts as this much in the one-phase test (a phase that is
+#: usually empty, 0 µs, is not "stretched" by a few µs of work)
+PHASE_FLOOR_NS = 20_000
 
 
 def classify_overrun(
@@ -375,7 +378,11 @@ def classify_overrun(
       work of ticks like it does not fit;
     * ``stretched``: on the CPU, but its work (the phases' sum, else ``work_ns``) is at least
       :data:`STRETCHED_AT` times its mix's medians — the same work ran slower (a slowed
-      processor, cache misses, a hypervisor's steal the guest does not see);
+      processor, cache misses, a hypervisor's steal the guest does not see); or the phases
+      that ran at least :data:`STRETCHED_AT` times their own medians (a median under
+      :data:`PHASE_FLOOR_NS` counted as that) hold its overrun: at their usual pace, the
+      tick's work would have fit the period (a 250 µs tick whose devices phase took 900 µs
+      instead of 200 was slowed in that phase, though it is not 3x its whole medians);
     * ``late start``: on the CPU, at its mix's usual pace, its own work within the period,
       but it started ``lateness_ns`` late — a late wake-up, or the ticks before it ran over
       and this one carries their lateness (the run of ticks that catches up after a stall:
@@ -394,6 +401,15 @@ def classify_overrun(
         return "unclassified"
     done = sum(phase_ns) if phase_ns else work_ns
     if done >= STRETCHED_AT * usual:
+        return "stretched"
+    # one phase stretched (its work many times its own median) and, at its usual pace, the
+    # tick would have fit: the same work of that phase ran slower, not hilbridge's own
+    excess = sum(
+        p - m
+        for p, m in zip(phase_ns, phase_p50_ns, strict=False)
+        if p >= STRETCHED_AT * max(m, PHASE_FLOOR_NS)
+    )
+    if excess and work_ns - excess <= period_ns:
         return "stretched"
     if lateness_ns > 0 and work_ns <= period_ns:
         return "late start"

@@ -83,6 +83,34 @@ def test_stats_summarise_the_phases_per_second_and_for_the_run() -> None:
         (1_300 * US, 100 * US, 1_600 * US, (), _us(600, 600), "descheduled"),
         # on the CPU, 1.6x its usual work, the budget exceeded: not "many times", so own
         (1_100 * US, 1_500 * US, 1_550 * US, tuple(int(1.6 * p) for p in USUAL), USUAL, "own"),
+        # one phase many times its own median (devices 900 µs, usually 200), the tick 2.1x
+        # its medians: at that phase's usual pace it fits, so stretched in that phase
+        (
+            1_120 * US,
+            1_100 * US,
+            1_130 * US,
+            _us(50, 30, 20, 900, 100),
+            _us(45, 30, 23, 200, 227),
+            "stretched",
+        ),
+        # ... but not when the tick would not have fit even at that phase's usual pace
+        (
+            1_700 * US,
+            1_680 * US,
+            1_710 * US,
+            _us(850, 30, 20, 650, 150),
+            _us(300, 30, 23, 200, 150),
+            "own",
+        ),
+        # a phase usually empty (0 µs) that did 50 µs is not stretched by it (floor 20 µs)
+        (
+            1_100 * US,
+            1_500 * US,
+            1_550 * US,
+            (*(int(1.6 * p) for p in USUAL[:4]), 50 * US),
+            (*USUAL[:4], 0),
+            "own",
+        ),
         # a fast clock (no CPU time): descheduled cannot be told, the phases still can
         (1_100 * US, -1, 0, tuple(5 * p for p in USUAL), USUAL, "stretched"),
         # the first second, no medians yet, on the CPU: not classified
