@@ -21,10 +21,12 @@ from hilbridge.protocols.mavlink_telemetry import (
 from hilbridge.units import NS_PER_S
 
 #: each stream's phase on the grid by default (s after each whole period from the start): every
-#: stream on a tick of its own — the sensors' readings fall on the ticks at whole 100 ms, the
-#: thruster controller's status round on the 7 ticks from 10 ms (its ``status_offset_s``), so
-#: that no tick carries two heavy jobs (docs/protocols.md §11). The 4 Hz VFR_HUD falls at 5, 255,
-#: 505, 755 ms: on 5 and 55 mod 100, where nothing else is
+#: stream on a tick of its own — the real-time bridge staggers the sensors one tick apart (the
+#: vehicle profile's sensor i at i ms: the serial sensors' sentences on 1–5 and 7 mod 100, the
+#: GPS's at 5 ms of each second, the 30 Hz sonar's also on 40/41 and 73/74), the thruster
+#: controller's status round on the 7 ticks from 10 ms (its ``status_offset_s``), so that no
+#: tick carries two heavy jobs (docs/protocols.md §11). The 4 Hz VFR_HUD falls at 35, 285, 535,
+#: 785 ms: on 35 and 85 mod 100, where nothing else is (at 5 ms it met the GPS's sentences)
 DEFAULT_OFFSETS_S: dict[str, float] = {
     "ATTITUDE": 0.020,
     "SCALED_IMU": 0.030,
@@ -32,7 +34,7 @@ DEFAULT_OFFSETS_S: dict[str, float] = {
     "LOCAL_POSITION_NED": 0.060,
     "GLOBAL_POSITION_INT": 0.070,
     "SERVO_OUTPUT_RAW": 0.080,
-    "VFR_HUD": 0.005,
+    "VFR_HUD": 0.035,
     "HEARTBEAT": 0.050,
     "SYS_STATUS": 0.150,
     "SYSTEM_TIME": 0.250,

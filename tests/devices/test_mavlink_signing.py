@@ -16,6 +16,7 @@ import pytest
 
 from hilbridge.devices.base import DeviceContext
 from hilbridge.devices.mavlink_endpoint import MavlinkEndpoint
+from hilbridge.devices.mavlink_schedule import DEFAULT_OFFSETS_S
 from hilbridge.estimation.dead_reckoning import NavConfig
 from hilbridge.profiles.bridge import Mavlink
 from hilbridge.transports.mavlink import load_signing_key, mavlink2, mavutil
@@ -24,6 +25,10 @@ from tests.devices.test_mavlink_endpoint import MemorySink, Vehicle
 MS = 1_000_000
 KEY = bytes(range(32))
 WRONG = bytes(range(1, 33))
+
+#: the first ticks serviced: past the first stream's offset, so the link has sent and its
+#: socket is bound
+WARM_NS = round(min(DEFAULT_OFFSETS_S.values()) * 1e9) + MS
 
 
 def make_dev(gcs: Any, sink: MemorySink, key: bytes | None) -> MavlinkEndpoint:
@@ -81,7 +86,7 @@ def test_signed_link_accepts_only_the_right_key(gcs: Any) -> None:
     dev = make_dev(gcs, sink, KEY)
     assert dev.endpoint().to_json()["signed"] is True and KEY.hex() not in repr(dev.endpoint())
     gcs.setup_signing(KEY, sign_outgoing=True)
-    for t in range(0, 10 * MS, MS):
+    for t in range(0, WARM_NS, MS):
         dev.service(t)
     heard = received(gcs)  # accepted by a parser that holds the key: signed with it
     assert heard and all(m.get_signed() for m in heard)
@@ -94,15 +99,15 @@ def test_signed_link_accepts_only_the_right_key(gcs: Any) -> None:
     none = mavutil.mavlink_connection(f"udpout:127.0.0.1:{dev_port}", source_system=201)
     try:
         set_interval(wrong, 1.0)
-        tick(dev, 10 * MS)
+        tick(dev, WARM_NS)
         set_interval(none, 2.0)
-        tick(dev, 11 * MS)
+        tick(dev, WARM_NS + MS)
         assert dev.schedule.interval_us(30) == 100_000  # neither was applied (10 Hz stays)
         assert dev.counts["bad_wrong_signature"] == 1 and dev.counts["bad_unsigned"] == 1
         assert any("wrong_signature: Invalid signature from 127.0.0.1" in e for e in sink.events)
         assert any("unsigned: Invalid signature" in e for e in sink.events)
         set_interval(gcs, 4.0)  # the ground station, with the key
-        tick(dev, 12 * MS)
+        tick(dev, WARM_NS + 2 * MS)
         assert dev.schedule.interval_us(30) == 250_000
         (ack,) = acks(received(gcs))
         assert ack.result == mavlink2.MAV_RESULT_ACCEPTED and ack.get_signed()
@@ -120,7 +125,7 @@ def test_a_forged_future_timestamp_does_not_lock_out_the_key_holder(gcs: Any) ->
     packet after it 'old'. The codec undoes that for packets that fail."""
     dev = make_dev(gcs, MemorySink(), KEY)
     gcs.setup_signing(KEY, sign_outgoing=True, link_id=0)
-    for t in range(0, 10 * MS, MS):
+    for t in range(0, WARM_NS, MS):
         dev.service(t)
     received(gcs)
     dev_port = dev.link.io.local_address()[1]
@@ -129,10 +134,10 @@ def test_a_forged_future_timestamp_does_not_lock_out_the_key_holder(gcs: Any) ->
     forger.mav.signing.timestamp = 2**47  # centuries ahead
     try:
         set_interval(forger, 1.0)
-        tick(dev, 10 * MS)
+        tick(dev, WARM_NS)
         assert dev.counts["bad_wrong_signature"] == 1
         set_interval(gcs, 5.0)
-        tick(dev, 11 * MS)
+        tick(dev, WARM_NS + MS)
         assert dev.schedule.interval_us(30) == 200_000  # the genuine command still works
     finally:
         forger.close()
@@ -144,7 +149,7 @@ def test_commands_are_answered_to_their_sender(gcs: Any) -> None:
     ground station's) but its answer goes back to it, not to the ground station."""
     sink = MemorySink()
     dev = make_dev(gcs, sink, None)
-    for t in range(0, 10 * MS, MS):
+    for t in range(0, WARM_NS, MS):
         dev.service(t)
     received(gcs)
     local = dev.link.io.local_address()
@@ -152,15 +157,15 @@ def test_commands_are_answered_to_their_sender(gcs: Any) -> None:
     other = mavutil.mavlink_connection(f"udpout:127.0.0.1:{local[1]}", source_system=77)
     try:
         set_interval(other, 1.0)
-        tick(dev, 10 * MS)
+        tick(dev, WARM_NS)
         (ack,) = acks(received(other))
         assert ack.target_system == 77 and ack.result == mavlink2.MAV_RESULT_ACCEPTED
         other.mav.timesync_send(0, 123)
-        tick(dev, 11 * MS)
+        tick(dev, WARM_NS + MS)
         assert [m.ts1 for m in received(other) if m.get_type() == "TIMESYNC"] == [123]
         # the ground station heard telemetry, and none of those answers
         set_interval(gcs, 10.0)
-        tick(dev, 12 * MS)
+        tick(dev, WARM_NS + 2 * MS)
         got = received(gcs)
         assert [a.target_system for a in acks(got)] == [255]
         assert not [m for m in got if m.get_type() == "TIMESYNC"]
