@@ -6,11 +6,13 @@
 Prints:
   * one run's loop, as ratios to the model's fast path alone (hilbridge.model.fast, steps/s):
     `simulate` with full logging (MCAP: truth every step, pose at 50 Hz, every sensor, as
-    `hilbridge sim` writes it), and a run as a sweep without --keep-logs flies it
-    (hilbridge.sweep.run.simulate_tapped: no MCAP, only the sensors its yields read, the truth
-    every 10th step, no pose) yielding metrics only (no sensor) and identify from the onboard
-    path (the ADXL202 alone); targets ≥ 0.35× (full) and ≥ 0.7× (metrics only); and a profile
-    of the full-logging and metrics-only loops by part (model, sensors, JSON, MCAP writer);
+    `hilbridge sim` writes it: through its recorder process, timed until that has finished the
+    file; and inline, as `hilbridge sim --log-inline` and a sweep's kept logs write it), and
+    a run as a sweep without --keep-logs flies it (hilbridge.sweep.run.simulate_tapped: no
+    MCAP, only the sensors its yields read, the truth every 10th step, no pose) yielding
+    metrics only (no sensor) and identify from the onboard path (the ADXL202 alone); targets
+    ≥ 0.35× (full) and ≥ 0.7× (metrics only); and a profile of the full-logging (its loop's
+    process alone) and metrics-only loops by part (model, sensors, JSON, MCAP writer);
   * start-up: `hilbridge --version` and `--help` against `python -c pass` (target ≤ 3×);
   * a sweep of --runs runs (the paper's 41 s experiment, metrics only) on a LocalCluster of 1
     and of 2 workers: runs per second and the speed-up (target ≥ 1.8× on 2 cores);
@@ -38,7 +40,7 @@ from hilbridge.mission import build_plan
 from hilbridge.model.fast import FastModel
 from hilbridge.model.vehicle import load_vehicle
 from hilbridge.profiles import load_mission_profile
-from hilbridge.sim import simulate
+from hilbridge.sim import CHUNK_SIZE, open_log, simulate
 from hilbridge.sweep.engine import SweepOptions, _cluster, _dask_rows
 from hilbridge.sweep.run import run_row, setup_run, simulate_tapped
 from hilbridge.sweep.spec import SweepSpec, load_spec
@@ -74,10 +76,19 @@ def fast_rate(seconds: float) -> float:
 def sim_rate(kind: str, seconds: float, tmp: Path) -> float:
     """steps/s of simulate's loop (SimResult.steps_per_s), over runs of `seconds` simulated:
     "full" as `hilbridge sim` logs, else a sweep's run yielding ``kind``."""
-    if kind == "full":
+    if kind == "full":  # `hilbridge sim`'s default: the recorder process
         v = load_vehicle("adelaide_auv")
         plan = build_plan(load_mission_profile("step_thrust"), v.thrusters)
-        with Recorder(tmp / "full.mcap") as rec:
+        with open_log(str(tmp / "full.mcap"), {}) as link:
+            link.wait_started()  # its imports are not the loop's
+            t0 = time.perf_counter()
+            steps = simulate(v, plan, link, duration_s=seconds).steps
+        # until the recorder has finished the file: its backlog is part of the run
+        return steps / (time.perf_counter() - t0)
+    if kind == "full-inline":
+        v = load_vehicle("adelaide_auv")
+        plan = build_plan(load_mission_profile("step_thrust"), v.thrusters)
+        with Recorder(tmp / "full.mcap", chunk_size=CHUNK_SIZE) as rec:
             return simulate(v, plan, rec, duration_s=seconds).steps_per_s
     spec = write_spec(tmp, seconds, 1, kind)
     return float(simulate_tapped(spec, setup_run(spec, spec.params(0)), None, 0).result.steps_per_s)
@@ -86,7 +97,12 @@ def sim_rate(kind: str, seconds: float, tmp: Path) -> float:
 def loop_ratios(seconds: float, repeats: int) -> None:
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
-        kinds = {"full logging": "full", "sweep: metrics": "metrics", "sweep: identify": "identify"}
+        kinds = {
+            "full logging": "full",
+            "full, inline": "full-inline",
+            "sweep: metrics": "metrics",
+            "sweep: identify": "identify",
+        }
         rates: dict[str, list[float]] = {"fast path": [], **{k: [] for k in kinds}}
         for _ in range(repeats):  # interleaved, so that drift of the machine cancels
             rates["fast path"].append(fast_rate(seconds / 4))
@@ -107,8 +123,8 @@ def profile(seconds: float, tmp: Path, kind: str) -> None:
     v = load_vehicle("adelaide_auv")
     plan = build_plan(load_mission_profile("step_thrust"), v.thrusters)
     prof = cProfile.Profile()
-    if kind == "full":
-        with Recorder(tmp / "prof.mcap") as rec:
+    if kind == "full":  # the loop's process alone: the recorder process's work is not in it
+        with open_log(str(tmp / "prof.mcap"), {}) as rec:
             prof.enable()
             simulate(v, plan, rec, duration_s=seconds)
             prof.disable()

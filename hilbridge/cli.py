@@ -103,6 +103,12 @@ def _add_sim(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.add_argument(
+        "--log-inline",
+        action="store_true",
+        help="format, compress and write the log in the simulating process (default: a "
+        "recorder process does it on another core; the same file either way)",
+    )
+    p.add_argument(
         "--strict-bounds",
         action="store_true",
         help="exit 1 if the hull touches a wall, the floor or the seabed (the mission leaves "
@@ -130,7 +136,6 @@ def _run_sim(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from hilbridge.cli_progress import progress_of
-    from hilbridge.log.recorder import Recorder
     from hilbridge.mission import build_plan
     from hilbridge.model.environment import Environment
     from hilbridge.model.vehicle import Vehicle
@@ -140,7 +145,7 @@ def _run_sim(args: argparse.Namespace) -> int:
         load_vehicle_profile,
     )
     from hilbridge.profiles.defaults import DEFAULT_ENVIRONMENT, DEFAULT_MISSION
-    from hilbridge.sim import simulate
+    from hilbridge.sim import open_log, simulate
 
     vehicle_profile = load_vehicle_profile(args.vehicle)
     env_profile = load_environment_profile(args.environment or DEFAULT_ENVIRONMENT)
@@ -165,7 +170,8 @@ def _run_sim(args: argparse.Namespace) -> int:
     err = sys.stderr
     bar = progress_of(args)
     bar.simulated(0.0, 0.0, 0.0)  # the bar from the start (the sim reports each second)
-    with _kept_only_if_flown(args.out), Recorder(args.out, metadata=metadata) as recorder:
+    log = open_log(args.out, metadata, inline=args.log_inline)
+    with _kept_only_if_flown(args.out), log as recorder:
         from hilbridge.log.inputs import attach_profiles
 
         attach_profiles(

@@ -17,8 +17,9 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from typing import Any
 
 from hilbridge.devices.base import Sink
 from hilbridge.log.scene import DEFAULT_POSE_RATE_HZ
@@ -29,6 +30,16 @@ from hilbridge.model.contact import ContactEvent
 from hilbridge.model.vehicle import Vehicle
 from hilbridge.runtime.step import PhysicsStep
 from hilbridge.units import NS_PER_S
+
+#: uncompressed bytes per MCAP chunk, inline or in the recorder process: the same chunks, so
+#: the same file, either way
+CHUNK_SIZE = 1 << 20
+#: bytes the loop may hold for the recorder process before it waits for the pipe
+MAX_BACKLOG = 4 << 20
+
+#: steps between two pumps of the recorder (a power of two: a mask test in the loop)
+PUMP_EVERY = 1024
+_PUMP_MASK = PUMP_EVERY - 1
 
 Progress = Callable[[float, float, float], None]  # (fraction done, model time s, steps/s)
 
@@ -83,6 +94,9 @@ def _fly(
     # without a scenario's faults its first half is the plant's step alone: called directly
     advance, observe = step.advance, step.observe
     plant_step = step.plant.step if step.faults is None else None
+    # a recorder process's link ships each PUMP_EVERY steps' records in one batch (and waits
+    # there while its pipe is full); an inline recorder's pump does nothing
+    pump = recorder.pump
     wall0 = last_report = time.perf_counter()
     for k in range(n_steps):
         t_ns = k * dt_ns
@@ -93,6 +107,8 @@ def _fly(
         else:
             advance(t_ns)
         observe(t_ns)
+        if not k & _PUMP_MASK:
+            pump()
         if progress is not None and k % 4096 == 0:
             now = time.perf_counter()
             if now - last_report >= 1.0:
@@ -102,6 +118,40 @@ def _fly(
     if end_ns >= cursor.next_change_ns:  # a change at the very end (a mission's last stop)
         commands(end_ns)
     step.final(end_ns)  # the state the last step reached: no step after it
+    pump()
+
+
+def open_log(path: str, metadata: Mapping[str, Mapping[str, str]], *, inline: bool = False) -> Any:
+    """The recorder ``hilbridge sim`` writes ``path`` with (a context manager).
+
+    By default a recorder process (:class:`~hilbridge.log.sink.RecorderLink`): the loop only
+    ships raw records, the JSON, compression and writing happen on another core. It is
+    lossless (the loop waits while the pipe is full: the fast clock outruns any writer) and
+    ends chunks by size alone, as the inline :class:`~hilbridge.log.recorder.Recorder` does,
+    so that both write the same file. If the recorder process dies, the next pump raises
+    :class:`~hilbridge.errors.RecorderError` saying how (its exit status and stderr). A
+    killed sim closes the pipe; the recorder then finishes the file with what it was sent.
+    ``inline=True``: the Recorder in this process (what the sweep's kept logs use).
+    """
+    from hilbridge.errors import RecorderError
+    from hilbridge.log.recorder import Recorder
+    from hilbridge.log.sink import RecorderLink
+
+    if inline:
+        return Recorder(path, metadata=metadata, chunk_size=CHUNK_SIZE)
+
+    def died(why: str) -> None:
+        raise RecorderError(f"{path}: {why}")
+
+    return RecorderLink(
+        path,
+        metadata=metadata,
+        flush_interval_s=math.inf,
+        max_backlog=MAX_BACKLOG,
+        chunk_size=CHUNK_SIZE,
+        on_failure=died,
+        lossless=True,
+    )
 
 
 def simulate(

@@ -7,6 +7,11 @@ blocking (:class:`RecorderLink`). A child process (``python -m hilbridge.log.sin
 into JSON and MCAP with the ordinary :class:`~hilbridge.log.recorder.Recorder`, ending a chunk
 at least every ``flush_interval_s`` so that a killed run loses at most that much.
 
+A batch simulation (:func:`hilbridge.sim.open_log`), whose clock outruns any writer, asks for
+a ``lossless`` link instead: :meth:`RecorderLink.pump` then waits for the pipe while more than
+``max_backlog`` bytes wait, and nothing is dropped; with ``flush_interval_s=math.inf`` chunks
+end by size alone, as the inline Recorder ends them, so that both write the same file.
+
 If the emulator dies, even by SIGKILL, the pipe closes and the sink finishes the MCAP file
 (summary and footer) with everything it was sent. The sink ignores SIGINT: Ctrl-C reaches the
 whole process group, and the emulator must be the one to decide when the log ends.
@@ -54,6 +59,7 @@ import contextlib
 import fcntl
 import json
 import marshal
+import math
 import os
 import select
 import signal
@@ -118,8 +124,12 @@ class RecorderLink:
         foxglove: str | None = None,
         on_failure: Callable[[str], None] | None = None,
         side_inputs: Sequence[str] = (),
+        lossless: bool = False,
     ) -> None:
         self.path = os.fspath(path)
+        #: wait in :meth:`pump` while more than ``max_backlog`` bytes wait, never drop (a
+        #: batch simulation, whose clock runs faster than any writer); else drop, never wait
+        self.lossless = lossless
         #: called once, with :attr:`failed`, when the recorder process is found dead
         self.on_failure = on_failure
         #: what the repair of the partial file did (hilbridge.log.repair.RepairResult), or
@@ -344,13 +354,36 @@ class RecorderLink:
         try:
             n = os.write(self._fd, self._buf)
         except BlockingIOError:
-            return 0
+            n = 0
         except BrokenPipeError:
             # the recorder died (a full disk, a kill): the log keeps what it wrote before
             self._died()
             return 0
         del self._buf[:n]
+        if self.lossless and len(self._buf) > self.max_backlog:
+            n += self._drain_to(self.max_backlog)
         return n
+
+    def _drain_to(self, limit: int) -> int:
+        """Write, waiting for the pipe, until at most ``limit`` bytes wait (lossless mode's
+        backpressure); a recorder that dies meanwhile is noticed within a quarter second."""
+        written = 0
+        while len(self._buf) > limit and not self.failed:
+            _, ready, _ = select.select([], [self._fd], [], 0.25)
+            if not ready:
+                if self._proc.poll() is not None:
+                    self._died()
+                continue
+            try:
+                n = os.write(self._fd, self._buf)
+            except BlockingIOError:
+                continue
+            except BrokenPipeError:
+                self._died()
+                break
+            del self._buf[:n]
+            written += n
+        return written
 
     def wait_started(self, timeout_s: float = 60.0) -> None:
         """Wait until the recorder process has written the file's header (so a run killed
@@ -618,7 +651,9 @@ def run_sink(
             # wait for input, but never longer than the flush interval while messages wait:
             # an idle emulator's last messages reach the disk too
             timeout = (
-                max(0.0, flush_interval_s - (time.monotonic() - last_flush)) if dirty else None
+                max(0.0, flush_interval_s - (time.monotonic() - last_flush))
+                if dirty and flush_interval_s != math.inf
+                else None
             )
             try:
                 ready, _, _ = select.select([fd, *sides], [], [], timeout)
