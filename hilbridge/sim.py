@@ -131,13 +131,17 @@ def open_log(path: str, metadata: Mapping[str, Mapping[str, str]], *, inline: bo
     so that both write the same file. If the recorder process dies, the next pump raises
     :class:`~hilbridge.errors.RecorderError` saying how (its exit status and stderr). A
     killed sim closes the pipe; the recorder then finishes the file with what it was sent.
-    ``inline=True``: the Recorder in this process (what the sweep's kept logs use).
+    ``inline=True``, or a process allowed a single core (``taskset``, a cgroup): the Recorder
+    in this process (what the sweep's kept logs use); a recorder process sharing the loop's
+    only core would only add its own work to the loop's.
     """
+    import os
+
     from hilbridge.errors import RecorderError
     from hilbridge.log.recorder import Recorder
     from hilbridge.log.sink import RecorderLink
 
-    if inline:
+    if inline or len(os.sched_getaffinity(0)) < 2:
         return Recorder(path, metadata=metadata, chunk_size=CHUNK_SIZE)
 
     def died(why: str) -> None:

@@ -145,3 +145,21 @@ def test_lossless_link_waits_for_a_stalled_recorder(tmp_path: Path) -> None:
     with open_log(str(out)) as log:
         times = [m.log_time_ns for m in log.iter_messages(["/events"], raw=True)]
     assert times == list(range(n))
+
+
+def test_one_core_logs_inline(tmp_path: Path) -> None:
+    """Allowed a single core, the sim writes inline: a recorder process could only share it."""
+    from hilbridge.log.recorder import Recorder
+    from hilbridge.sim import open_log
+
+    allowed = os.sched_getaffinity(0)
+    if len(allowed) < 2:
+        pytest.skip("needs two cores to compare")
+    with open_log(str(tmp_path / "two.mcap"), {}) as rec:
+        assert isinstance(rec, RecorderLink)
+    os.sched_setaffinity(0, {min(allowed)})
+    try:
+        with open_log(str(tmp_path / "one.mcap"), {}) as rec:
+            assert isinstance(rec, Recorder)
+    finally:
+        os.sched_setaffinity(0, allowed)
