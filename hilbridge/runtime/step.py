@@ -80,6 +80,14 @@ class PhysicsStep:
         # the truth's and the pose's JSON formatted by the recorder process, if it can
         self._write_fmt = writer(recorder, "write_format")
         self._write = recorder.write
+        #: a recorder process's write_format (a RecorderLink's: it has ``lossless``) for the
+        #: hot sensors' JSON too (the ADXL202 at every step); None for a sink that would
+        #: format it here anyway
+        self._write_form = (
+            getattr(recorder, "write_format", None)
+            if getattr(recorder, "lossless", None) is not None
+            else None
+        )
         self._truth_ch = recorder.channel(STATE_TOPIC, STATE_SCHEMA_NAME)
         self._truth_fmt = truth_format(len(plant.names))
         self._sensor_ch = {
@@ -181,7 +189,12 @@ class PhysicsStep:
             return []
         if not self.readings:  # _sample's first case, without its call (every step of a sim)
             sensors.sample_due(
-                plant.last_truth(), self.readings, self._write, self._sensor_ch, wall
+                plant.last_truth(),
+                self.readings,
+                self._write,
+                self._sensor_ch,
+                wall,
+                self._write_form,
             )
             return []
         return self._sample(plant.last_truth(), wall)

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -184,6 +184,7 @@ class Adxl202(Sensor[Adxl202Reading]):
 
     def sample_json(self, truth: Truth, t_ns: int) -> bytes:
         # the suite's path at 1 kHz: the same message without building the dataclass
+        # (sample_form's body, not a call of it: the inline writer's and a sweep's tap's path)
         dx, dy, c1x, c1y, c2, fx, fy = self._measure(truth, t_ns)
         tx, ty = self._texts
         ax = tx.get((c1x, c2))
@@ -193,6 +194,20 @@ class Adxl202(Sensor[Adxl202Reading]):
         if ay is None:
             ay = self._accel_text(1, c1y, c2)
         return (self._format % (t_ns / NS_PER_S, dx, dy, c1x, c1y, c2, ax, ay, fx, fy)).encode()
+
+    def sample_form(self, truth: Truth, t_ns: int) -> tuple[str, tuple[Any, ...]]:
+        """:meth:`sample_json` as (format, values), ``sample_json == (format %
+        values).encode()``: what the suite hands a recorder process to format
+        (:meth:`~hilbridge.log.sink.RecorderLink.write_format`), off the loop."""
+        dx, dy, c1x, c1y, c2, fx, fy = self._measure(truth, t_ns)
+        tx, ty = self._texts
+        ax = tx.get((c1x, c2))
+        if ax is None:
+            ax = self._accel_text(0, c1x, c2)
+        ay = ty.get((c1y, c2))
+        if ay is None:
+            ay = self._accel_text(1, c1y, c2)
+        return self._format, (t_ns / NS_PER_S, dx, dy, c1x, c1y, c2, ax, ay, fx, fy)
 
     def _accel_text(self, axis: int, t1: int, t2: int) -> str:
         """The decoder's acceleration from the counts, as the message has it (``%.9g``), kept

@@ -72,6 +72,7 @@ class _Slot:
         "extra_topics",
         "name",
         "period_ns",
+        "sample_form",
         "sample_json",
         "sensor",
         "topic",
@@ -81,6 +82,10 @@ class _Slot:
         self.sensor = sensor
         self.name = sensor.name
         self.sample_json = sensor.sample_json  # bound once: this runs at 1 kHz
+        #: (format, values) of the same JSON, for a recorder process to format (the ADXL202)
+        self.sample_form: Callable[[Truth, int], tuple[str, tuple[Any, ...]]] | None = getattr(
+            sensor, "sample_form", None
+        )
         self.topic = sensor_topic(sensor.name)
         self.period_ns = sensor.period_ns
         self.due_ns = start_ns
@@ -175,6 +180,7 @@ class SensorSuite:
         write: Callable[[int, int, bytes, int | None], None] | None = None,
         channels: dict[str, int] | None = None,
         wall: int | None = None,
+        write_form: Callable[[int, int, str, tuple[Any, ...], int | None], None] | None = None,
     ) -> list[Sample]:
         """Every reading due at or before ``truth.t_ns``, sensor by sensor, in deadline order
         within a sensor, as :class:`Sample` records.
@@ -188,6 +194,9 @@ class SensorSuite:
         With ``write`` (a sink's ``write``) and ``channels`` (topic → channel id), that JSON is
         written at once, ``write(channels[topic], t_ns, data, wall)``, instead of returned
         (a batch run's path: no Sample made, no list walked again); only readings come back.
+        With ``write_form`` too (a recorder process's ``write_format``), a hot sensor that
+        offers its JSON as (format, values) hands those over instead, formatted by the
+        recorder into the same bytes.
         """
         t = truth.t_ns
         cold_due = self._cold_due_ns
@@ -197,11 +206,18 @@ class SensorSuite:
             for slot in self._hot:
                 due = slot.due_ns
                 if due <= t:
-                    period, sample_json = slot.period_ns, slot.sample_json
+                    period, sample_form = slot.period_ns, slot.sample_form
                     channel = channels[slot.topic]  # type: ignore[index]
-                    while due <= t:
-                        write(channel, due, sample_json(truth, due), wall)
-                        due += period
+                    if write_form is not None and sample_form is not None:
+                        while due <= t:
+                            fmt, values = sample_form(truth, due)
+                            write_form(channel, due, fmt, values, wall)
+                            due += period
+                    else:
+                        sample_json = slot.sample_json
+                        while due <= t:
+                            write(channel, due, sample_json(truth, due), wall)
+                            due += period
                     slot.due_ns = due
                 if due < earliest:
                     earliest = due

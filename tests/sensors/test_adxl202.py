@@ -228,13 +228,16 @@ def test_the_message_is_the_readings_and_the_specific_force_the_mountings(
     sample(...).to_json() of a twin sensor to the byte, and the specific force is
     mounting.specific_force projected on the sensor's axes to the bit, signed zeros included."""
     profile = replace(shipped(vehicle), orientation_deg=orientation, position_m=(0.1, -0.2, 0.3))
-    fast, slow = (Adxl202(profile, SITE, stream(4, "sensor.adxl202")) for _ in range(2))
+    fast, slow, deferred = (Adxl202(profile, SITE, stream(4, "sensor.adxl202")) for _ in range(3))
     ux, uy = fast._ax, fast._ay
     for k, (eta, nu, nu_dot) in enumerate(truths):
         tr = Truth(k * PERIOD_NS, eta, nu, nu_dot, (0.0,) * 6, (0.0,) * 6, (0.0, 0.0, 0.0))
         reading = slow.sample(tr, k * PERIOD_NS)
         message = fast.sample_json(tr, k * PERIOD_NS)
         assert message == reading.to_json()
+        # sample_form (what the suite hands a recorder process) formats into the same bytes
+        form, form_values = deferred.sample_form(tr, k * PERIOD_NS)
+        assert (form % form_values).encode() == message
         # the form the recorder process formats (the emulator's path) is the same bytes, and
         # the reading sample() sets slot by slot is the one the dataclass's __init__ makes
         fmt, values = reading.json_form()
