@@ -110,7 +110,11 @@ def _emit(poly: Poly, scale: float) -> str:
     return _lin(terms)
 
 
-def _derivative_source(v: Vehicle) -> str:
+def _body_source(v: Vehicle, tau: Sequence[str], out: Sequence[str], current: bool) -> list[str]:
+    """Lines (unindented) computing [η̇; ν̇] into the 12 names ``out`` from the state in
+    phi, theta, psi, u, v, w, p, q, r, τ in the 6 names ``tau`` and the NED current in
+    cn, ce, cd. ``current``: the current may be non-zero (else ν_r is ν, and uc = vc = wc =
+    0.0 are the caller's). x, y, z do not enter: the model does not depend on position."""
     m = v.mass_kg
     r_g = [float(c) for c in v.r_g]
     r_b = [float(c) for c in v.r_b]
@@ -118,28 +122,27 @@ def _derivative_source(v: Vehicle) -> str:
     dl, dq = v.damping_linear, v.damping_quadratic
     m_inv = np.linalg.inv(v.mass_matrix())
     lines = [
-        "def derivative(s, tau, cur):",
-        "    x, y, z, phi, theta, psi, u, v, w, p, q, r = s",
-        "    cphi = cos(phi); sphi = sin(phi); cth = cos(theta); sth = sin(theta)",
-        "    cpsi = cos(psi); spsi = sin(psi)",
-        f"    if -{GIMBAL_LOCK_COS!r} < cth < {GIMBAL_LOCK_COS!r}:",
-        "        raise ModelError(f'pitch {theta!r} rad: Euler-angle kinematics singular')",
+        "cphi = cos(phi); sphi = sin(phi); cth = cos(theta); sth = sin(theta)",
+        "cpsi = cos(psi); spsi = sin(psi)",
+        f"if -{GIMBAL_LOCK_COS!r} < cth < {GIMBAL_LOCK_COS!r}:",
+        "    raise ModelError(f'pitch {theta!r} rad: Euler-angle kinematics singular')",
         # R(Θ), Fossen eq. 2.18
-        "    r00 = cpsi*cth; r01 = -spsi*cphi + cpsi*sth*sphi; r02 = spsi*sphi + cpsi*cphi*sth",
-        "    r10 = spsi*cth; r11 = cpsi*cphi + sphi*sth*spsi; r12 = -cpsi*sphi + sth*spsi*cphi",
-        "    r20 = -sth; r21 = cth*sphi; r22 = cth*cphi",
-        # water velocity in body axes ν_c = Rᵀ·v_c, and ν_r = ν − ν_c
-        "    cn, ce, cd = cur",
-        "    if cn or ce or cd:",
-        "        uc = r00*cn + r10*ce + r20*cd",
-        "        vc = r01*cn + r11*ce + r21*cd",
-        "        wc = r02*cn + r12*ce + r22*cd",
-        "        ur = u - uc; vr = v - vc; wr = w - wc",
-        "    else:",
-        "        uc = vc = wc = 0.0",
-        "        ur = u; vr = v; wr = w",
+        "r00 = cpsi*cth; r01 = -spsi*cphi + cpsi*sth*sphi; r02 = spsi*sphi + cpsi*cphi*sth",
+        "r10 = spsi*cth; r11 = cpsi*cphi + sphi*sth*spsi; r12 = -cpsi*sphi + sth*spsi*cphi",
+        "r20 = -sth; r21 = cth*sphi; r22 = cth*cphi",
     ]
-    vel = [_var("ur"), _var("vr"), _var("wr")]
+    if current:
+        # water velocity in body axes ν_c = Rᵀ·v_c, and ν_r = ν − ν_c
+        lines += [
+            "uc = r00*cn + r10*ce + r20*cd",
+            "vc = r01*cn + r11*ce + r21*cd",
+            "wc = r02*cn + r12*ce + r22*cd",
+            "ur = u - uc; vr = v - vc; wr = w - wc",
+        ]
+        vel_names = ["ur", "vr", "wr"]
+    else:
+        vel_names = ["u", "v", "w"]  # ν_r = ν: the same floats without the copies
+    vel = [_var(n) for n in vel_names]
     om = [_var("p"), _var("q"), _var("r")]
     rg = [_const(c) for c in r_g]
     # C_RB(ν_r)·ν_r = [m·ω×v_r + m·ω×(ω×r_g) ; m·r_g×(ω×v_r) + ω×(I·ω)]
@@ -168,68 +171,115 @@ def _derivative_source(v: Vehicle) -> str:
         _lin([(mz, "sth"), (mx, "cth*cphi")]),
         _lin([(-mx, "cth*sphi"), (-my, "sth")]),
     ]
-    lines.append("    tX, tY, tZ, tK, tM, tN = tau")
-    nu_r = ["ur", "vr", "wr", "p", "q", "r"]
-    tau_names = ["tX", "tY", "tZ", "tK", "tM", "tN"]
+    nu_r = [*vel_names, "p", "q", "r"]
     size = max(m, float(np.max(v.inertia)))
     for i in range(6):
         damp = _lin([(dl[i], nu_r[i])])
         if abs(dq[i]) > _ZERO:
-            damp += f" + {_num(dq[i])}*abs({nu_r[i]})*{nu_r[i]}"
-        lines.append(
-            f"    f{i} = {tau_names[i]} - ({_emit(coriolis[i], size)}) - ({damp})"
-            f" - ({restoring[i]})"
-        )
-    for i in range(6):
-        lines.append(f"    d{i} = " + _lin([(m_inv[i, j], f"f{j}") for j in range(6)]))
-    # ν̇ = ν̇_r + [ν_c × ω; 0] (constant irrotational current, Fossen Property 8.1)
+            # 1.0*|x| is |x| to the bit: the product is left out
+            k = "" if dq[i] == 1.0 else f"{_num(dq[i])}*"
+            damp += f" + {k}abs({nu_r[i]})*{nu_r[i]}"
+        # x − (+0.0) is x to the bit (−0.0 too): a zero restoring term is left out
+        rest = "" if restoring[i] == "0.0" else f" - ({restoring[i]})"
+        lines.append(f"f{i} = {tau[i]} - ({_emit(coriolis[i], size)}) - ({damp}){rest}")
+    o = out
+    for i in range(6):  # ν̇ of the angular rates straight into the outputs
+        name = f"d{i}" if i < 3 else o[6 + i]
+        lines.append(f"{name} = " + _lin([(m_inv[i, j], f"f{j}") for j in range(6)]))
+    # ν̇ = ν̇_r + [ν_c × ω; 0] (constant irrotational current, Fossen Property 8.1); without a
+    # current the terms are kept (0.0·x can be −0.0, which turns a −0.0 of d into +0.0)
     lines += [
-        "    d0 += vc*r - wc*q; d1 += wc*p - uc*r; d2 += uc*q - vc*p",
-        "    tth = sth / cth",
-        "    return (",
-        "        r00*u + r01*v + r02*w, r10*u + r11*v + r12*w, r20*u + r21*v + r22*w,",
-        "        p + sphi*tth*q + cphi*tth*r, cphi*q - sphi*r, (sphi*q + cphi*r) / cth,",
-        "        d0, d1, d2, d3, d4, d5,",
-        "    )",
+        f"{o[6]} = d0 + (vc*r - wc*q); {o[7]} = d1 + (wc*p - uc*r); {o[8]} = d2 + (uc*q - vc*p)",
+        "tth = sth / cth",
+        f"{o[0]} = r00*u + r01*v + r02*w; {o[1]} = r10*u + r11*v + r12*w",
+        f"{o[2]} = r20*u + r21*v + r22*w",
+        f"{o[3]} = p + sphi*tth*q + cphi*tth*r; {o[4]} = cphi*q - sphi*r",
+        f"{o[5]} = (sphi*q + cphi*r) / cth",
+    ]
+    return lines
+
+
+def _indent(lines: Sequence[str], n: int) -> list[str]:
+    return [" " * n + line for line in lines]
+
+
+_ETA_NU = ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
+
+
+def _derivative_source(v: Vehicle) -> str:
+    tau = ["tX", "tY", "tZ", "tK", "tM", "tN"]
+    out = [f"o{i}" for i in range(12)]
+    lines = [
+        "def derivative(s, tau, cur):",
+        f"    {', '.join(_ETA_NU)} = s",
+        f"    {', '.join(tau)} = tau",
+        "    cn, ce, cd = cur",
+        "    if cn or ce or cd:",
+        *_indent(_body_source(v, tau, out, True), 8),
+        "    else:",
+        "        uc = vc = wc = 0.0",
+        *_indent(_body_source(v, tau, out, False), 8),
+        f"    return ({', '.join(out)})",
     ]
     return "\n".join(lines) + "\n"
 
 
-def _step_source() -> str:
-    """RK4 with τ following the thrusters' lag exactly at the stage times.
+def _step_source(v: Vehicle) -> str:
+    """RK4 with τ following the thrusters' lag exactly at the stage times, the derivative
+    written out in each stage (no calls, no tuples between the stages: the same operations
+    on the same floats as calling ``derivative``, bit for bit).
 
     Returns (next state, derivative at the start, τ at the end of the step).
     """
     idx = range(12)
 
-    def names(prefix: str, n: int) -> str:
-        return ", ".join(f"{prefix}{i}" for i in range(n))
+    def names(prefix: str, n: int) -> list[str]:
+        return [f"{prefix}{i}" for i in range(n)]
 
-    def stage(k: str, h: str) -> str:
-        return "(" + ", ".join(f"s{i} + {h}*{k}{i}" for i in idx) + ")"
+    def state_at(k: str, h: str) -> str:
+        # the stage's state: only the components the derivative reads (3..11)
+        return "; ".join(f"{_ETA_NU[i]} = s{i} + {h}*{k}{i}" for i in range(3, 12))
 
-    def lagged(factor: str) -> str:
-        return "(" + ", ".join(f"c{i} + (t{i} - c{i})*{factor}" for i in range(6)) + ")"
+    def lagged(out: str, factor: str) -> str:
+        return "; ".join(f"{out}{i} = c{i} + (t{i} - c{i})*{factor}" for i in range(6))
+
+    def body(current: bool) -> list[str]:
+        def b(tau: list[str], out: list[str]) -> list[str]:
+            return _body_source(v, tau, out, current)
+
+        return [
+            "if k1 is None:",
+            "    " + "; ".join(f"{_ETA_NU[i]} = s{i}" for i in range(3, 12)),
+            *_indent(b(names("t", 6), names("a", 12)), 4),
+            f"    k1 = ({', '.join(names('a', 12))})",
+            "else:",
+            f"    {', '.join(names('a', 12))} = k1",
+            lagged("m", "lag_half"),
+            state_at("a", "h"),
+            *b(names("m", 6), names("b", 12)),
+            state_at("b", "h"),
+            *b(names("m", 6), names("e", 12)),
+            lagged("n", "lag_full"),
+            state_at("e", "dt"),
+            *b(names("n", 6), names("g", 12)),
+        ]
 
     lines = [
         "def step(s, tau0, tau_cmd, cur, dt, lag_half, lag_full, k1=None):",
-        "    f = derivative",
-        f"    {names('s', 12)} = s",
-        f"    {names('t', 6)} = tau0",
-        f"    {names('c', 6)} = tau_cmd",
+        f"    {', '.join(names('s', 12))} = s",
+        f"    {', '.join(names('t', 6))} = tau0",
+        f"    {', '.join(names('c', 6))} = tau_cmd",
         "    h = 0.5*dt",
-        "    if k1 is None:",
-        "        k1 = f(s, tau0, cur)",
-        f"    {names('a', 12)} = k1",
-        f"    tau_h = {lagged('lag_half')}",
-        f"    {names('b', 12)} = f({stage('a', 'h')}, tau_h, cur)",
-        f"    {names('e', 12)} = f(({', '.join(f's{i} + h*b{i}' for i in idx)}), tau_h, cur)",
-        f"    tau_1 = {lagged('lag_full')}",
-        f"    {names('g', 12)} = f(({', '.join(f's{i} + dt*e{i}' for i in idx)}), tau_1, cur)",
+        "    cn, ce, cd = cur",
+        "    if cn or ce or cd:",
+        *_indent(body(True), 8),
+        "    else:",
+        "        uc = vc = wc = 0.0",
+        *_indent(body(False), 8),
         "    k = dt / 6.0",
         "    return ("
         + ", ".join(f"s{i} + k*(a{i} + 2.0*(b{i} + e{i}) + g{i})" for i in idx)
-        + "), k1, tau_1",
+        + f"), k1, ({', '.join(names('n', 6))})",
     ]
     return "\n".join(lines) + "\n"
 
@@ -256,7 +306,7 @@ class FastModel:
 
     def __init__(self, vehicle: Vehicle) -> None:
         self.vehicle = vehicle
-        self.source = _derivative_source(vehicle) + "\n" + _step_source()
+        self.source = _derivative_source(vehicle) + "\n" + _step_source(vehicle)
         namespace: dict[str, object] = {
             "cos": math.cos,
             "sin": math.sin,

@@ -18,8 +18,17 @@ def _run(ask: bool) -> tuple[list[tuple[float, ...]], int]:
         calls += 1
         return derivative(*args)
 
+    raw_step = plant._raw_step
+
+    def counted_step(*args):  # type: ignore[no-untyped-def]
+        # the step evaluates the derivative in its 4 RK4 stages (written out, no calls), the
+        # first only if no k1 is given
+        nonlocal calls
+        calls += 3 if args[7] is not None else 4
+        return raw_step(*args)
+
     plant.fast.derivative = counted  # type: ignore[method-assign]
-    plant.fast._step.__globals__["derivative"] = counted  # the generated step's own name
+    plant._raw_step = counted_step
     states = []
     for k in range(300):
         plant.set_command([20.0, -15.0, 10.0, -5.0, 8.0, -8.0, 4.0, -4.0])
