@@ -63,7 +63,16 @@ def _far_function(planes: Sequence[tuple[float, float, float, float]]) -> Callab
     at every physics step, and the loop over the planes cost more than their arithmetic."""
     lines = ["def far(x, y, z):"]
     for nx, ny, nz, d in planes:
-        lines.append(f"    if {nx!r} * x + {ny!r} * y + {nz!r} * z + {d!r} <= 0.0:")
+        # n·p + d in its own order, zero terms left out and ±1 folded (exact): for a finite CO
+        # (the plant checks it first) that changes at most the sign of a zero sum, and
+        # −0.0 <= 0.0 as +0.0 does
+        terms = [(c, v) for c, v in ((nx, "x"), (ny, "y"), (nz, "z")) if c != 0.0]
+        if len(terms) == 1 and terms[0][0] == -1.0:
+            text = f"{d!r} - {terms[0][1]}"  # −v + d is d − v to the bit
+        else:
+            parts = [v if c == 1.0 else f"-{v}" if c == -1.0 else f"{c!r} * {v}" for c, v in terms]
+            text = " + ".join([*parts, repr(d)])
+        lines.append(f"    if {text} <= 0.0:")
         lines.append("        return False")
     lines.append("    return True")
     namespace: dict[str, Any] = {}
