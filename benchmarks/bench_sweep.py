@@ -6,8 +6,8 @@
 Prints:
   * one run's loop, as ratios to the model's fast path alone (hilbridge.model.fast, steps/s):
     `simulate` with full logging (MCAP: truth every step, pose at 50 Hz, every sensor, as
-    `hilbridge sim` writes it: through its recorder process, timed until that has finished the
-    file; and inline, as `hilbridge sim --log-inline` and a sweep's kept logs write it), and
+    `hilbridge sim` and a sweep's kept logs write it, inline; and through a recorder process,
+    as `hilbridge sim --log-process` does, timed until that has finished the file), and
     a run as a sweep without --keep-logs flies it (hilbridge.sweep.run.simulate_tapped: no
     MCAP, only the sensors its yields read, the truth every 10th step, no pose) yielding
     metrics only (no sensor) and identify from the onboard path (the ADXL202 alone); targets
@@ -98,8 +98,8 @@ def loop_ratios(seconds: float, repeats: int) -> None:
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
         kinds = {
-            "full logging": "full",
-            "full, inline": "full-inline",
+            "full logging": "full-inline",
+            "full, --log-process": "full",
             "sweep: metrics": "metrics",
             "sweep: identify": "identify",
         }

@@ -103,10 +103,11 @@ def _add_sim(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.add_argument(
-        "--log-inline",
+        "--log-process",
         action="store_true",
-        help="format, compress and write the log in the simulating process (default: a "
-        "recorder process does it on another core; the same file either way)",
+        help="format, compress and write the log in a recorder process on another core "
+        "(default: in the simulating process; the same file either way): a SIGKILL of the sim "
+        "still leaves a finished log; no faster on a 2-core machine",
     )
     p.add_argument(
         "--strict-bounds",
@@ -170,7 +171,7 @@ def _run_sim(args: argparse.Namespace) -> int:
     err = sys.stderr
     bar = progress_of(args)
     bar.simulated(0.0, 0.0, 0.0)  # the bar from the start (the sim reports each second)
-    log = open_log(args.out, metadata, inline=args.log_inline)
+    log = open_log(args.out, metadata, process=args.log_process)
     with _kept_only_if_flown(args.out), log as recorder:
         from hilbridge.log.inputs import attach_profiles
 

@@ -121,19 +121,23 @@ def _fly(
     pump()
 
 
-def open_log(path: str, metadata: Mapping[str, Mapping[str, str]], *, inline: bool = False) -> Any:
+def open_log(path: str, metadata: Mapping[str, Mapping[str, str]], *, process: bool = False) -> Any:
     """The recorder ``hilbridge sim`` writes ``path`` with (a context manager).
 
-    By default a recorder process (:class:`~hilbridge.log.sink.RecorderLink`): the loop only
-    ships raw records, the JSON, compression and writing happen on another core. It is
+    By default the :class:`~hilbridge.log.recorder.Recorder` in this process. ``process=True``
+    (``--log-process``): a recorder process (:class:`~hilbridge.log.sink.RecorderLink`), the
+    loop only shipping raw records, the JSON, compression and writing on another core. It is
     lossless (the loop waits while the pipe is full: the fast clock outruns any writer) and
-    ends chunks by size alone, as the inline :class:`~hilbridge.log.recorder.Recorder` does,
-    so that both write the same file. If the recorder process dies, the next pump raises
+    ends chunks by size alone, as the inline Recorder does, so that both write the same file.
+    If the recorder process dies, the next pump raises
     :class:`~hilbridge.errors.RecorderError` saying how (its exit status and stderr). A
-    killed sim closes the pipe; the recorder then finishes the file with what it was sent.
-    ``inline=True``, or a process allowed a single core (``taskset``, a cgroup): the Recorder
-    in this process (what the sweep's kept logs use); a recorder process sharing the loop's
-    only core would only add its own work to the loop's.
+    killed sim (even SIGKILL) closes the pipe; the recorder then finishes the file with what
+    it was sent. It is not the default because it is no faster here: the loop does a quarter
+    fewer instructions per step, but shipping them costs about what formatting did (on the
+    2-core VM, idle: 0.30x the fast path's steps/s against 0.31x inline; with the other core
+    busy, 0.18x against 0.29x). A process allowed a single core (``taskset``, a cgroup)
+    writes inline either way: a recorder sharing the loop's only core would only add its
+    work to the loop's.
     """
     import os
 
@@ -141,7 +145,7 @@ def open_log(path: str, metadata: Mapping[str, Mapping[str, str]], *, inline: bo
     from hilbridge.log.recorder import Recorder
     from hilbridge.log.sink import RecorderLink
 
-    if inline or len(os.sched_getaffinity(0)) < 2:
+    if not process or len(os.sched_getaffinity(0)) < 2:
         return Recorder(path, metadata=metadata, chunk_size=CHUNK_SIZE)
 
     def died(why: str) -> None:

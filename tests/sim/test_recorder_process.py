@@ -1,6 +1,7 @@
-"""`hilbridge sim` logging through a recorder process (:func:`hilbridge.sim.open_log`): the same
-file as the inline writer, and as robust as `hilbridge run` (a killed sim leaves a readable log,
-a dead recorder is an error, no process left behind, backpressure instead of loss)."""
+"""`hilbridge sim --log-process`, logging through a recorder process
+(:func:`hilbridge.sim.open_log`): the same file as the inline writer, and as robust as
+`hilbridge run` (a killed sim leaves a readable log, a dead recorder is an error, no process
+left behind, backpressure instead of loss)."""
 
 from __future__ import annotations
 
@@ -70,7 +71,7 @@ def wait_logging(out: Path, proc: subprocess.Popen[bytes], size: int = 64 << 10)
 def test_recorder_process_writes_the_inline_file(tmp_path: Path) -> None:
     """Same seed: the same messages (topic, times, sequence, bytes) and the same file."""
     a, b = tmp_path / "process.mcap", tmp_path / "inline.mcap"
-    for out, extra in ((a, ()), (b, ("--log-inline",))):
+    for out, extra in ((a, ("--log-process",)), (b, ())):
         p = sim(out, "--duration", "3", "--seed", "7", *extra)
         _, err = p.communicate(timeout=120)
         assert p.returncode == 0, err
@@ -86,7 +87,7 @@ def test_a_killed_sim_leaves_a_readable_log(tmp_path: Path, sig: signal.Signals)
     """SIGKILL of the sim alone (its recorder sees the pipe close) or Ctrl-C of the group:
     a complete file of everything up to the kill, and no process left."""
     out = tmp_path / "k.mcap"
-    p = sim(out, "--duration", "3000")
+    p = sim(out, "--duration", "3000", "--log-process")
     wait_logging(out, p)
     if sig == signal.SIGKILL:
         os.kill(p.pid, sig)
@@ -104,7 +105,7 @@ def test_a_killed_sim_leaves_a_readable_log(tmp_path: Path, sig: signal.Signals)
 
 def test_the_recorder_s_death_is_an_error(tmp_path: Path) -> None:
     out = tmp_path / "d.mcap"
-    p = sim(out, "--duration", "3000")
+    p = sim(out, "--duration", "3000", "--log-process")
     wait_logging(out, p)
     (recorder,) = children(p.pid)
     os.kill(recorder, signal.SIGKILL)
@@ -148,18 +149,21 @@ def test_lossless_link_waits_for_a_stalled_recorder(tmp_path: Path) -> None:
 
 
 def test_one_core_logs_inline(tmp_path: Path) -> None:
-    """Allowed a single core, the sim writes inline: a recorder process could only share it."""
+    """Inline by default; asked for a recorder process but allowed a single core, inline too:
+    a recorder process could only share it."""
     from hilbridge.log.recorder import Recorder
     from hilbridge.sim import open_log
 
     allowed = os.sched_getaffinity(0)
     if len(allowed) < 2:
         pytest.skip("needs two cores to compare")
-    with open_log(str(tmp_path / "two.mcap"), {}) as rec:
+    with open_log(str(tmp_path / "default.mcap"), {}) as rec:
+        assert isinstance(rec, Recorder)  # the default: inline
+    with open_log(str(tmp_path / "two.mcap"), {}, process=True) as rec:
         assert isinstance(rec, RecorderLink)
     os.sched_setaffinity(0, {min(allowed)})
     try:
-        with open_log(str(tmp_path / "one.mcap"), {}) as rec:
+        with open_log(str(tmp_path / "one.mcap"), {}, process=True) as rec:
             assert isinstance(rec, Recorder)
     finally:
         os.sched_setaffinity(0, allowed)
