@@ -184,21 +184,16 @@ class Adxl202(Sensor[Adxl202Reading]):
 
     def sample_json(self, truth: Truth, t_ns: int) -> bytes:
         # the suite's path at 1 kHz: the same message without building the dataclass
-        # (sample_form's body, not a call of it: the inline writer's and a sweep's tap's path)
-        dx, dy, c1x, c1y, c2, fx, fy = self._measure(truth, t_ns)
-        tx, ty = self._texts
-        ax = tx.get((c1x, c2))
-        if ax is None:
-            ax = self._accel_text(0, c1x, c2)
-        ay = ty.get((c1y, c2))
-        if ay is None:
-            ay = self._accel_text(1, c1y, c2)
-        return (self._format % (t_ns / NS_PER_S, dx, dy, c1x, c1y, c2, ax, ay, fx, fy)).encode()
+        return (self._format % self._values(truth, t_ns)).encode()
 
     def sample_form(self, truth: Truth, t_ns: int) -> tuple[str, tuple[Any, ...]]:
         """:meth:`sample_json` as (format, values), ``sample_json == (format %
         values).encode()``: what the suite hands a recorder process to format
         (:meth:`~hilbridge.log.sink.RecorderLink.write_format`), off the loop."""
+        return self._format, self._values(truth, t_ns)
+
+    def _values(self, truth: Truth, t_ns: int) -> tuple[Any, ...]:
+        """The message's values: time, duties, counts, the decoder's accelerations as text."""
         dx, dy, c1x, c1y, c2, fx, fy = self._measure(truth, t_ns)
         tx, ty = self._texts
         ax = tx.get((c1x, c2))
@@ -207,7 +202,7 @@ class Adxl202(Sensor[Adxl202Reading]):
         ay = ty.get((c1y, c2))
         if ay is None:
             ay = self._accel_text(1, c1y, c2)
-        return self._format, (t_ns / NS_PER_S, dx, dy, c1x, c1y, c2, ax, ay, fx, fy)
+        return (t_ns / NS_PER_S, dx, dy, c1x, c1y, c2, ax, ay, fx, fy)
 
     def _accel_text(self, axis: int, t1: int, t2: int) -> str:
         """The decoder's acceleration from the counts, as the message has it (``%.9g``), kept
