@@ -68,7 +68,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
-from typing import Any
+from typing import Any, ClassVar
 
 from hilbridge.errors import LogError, RecorderError
 from hilbridge.log.deferred import serial_bytes_message
@@ -110,6 +110,10 @@ class RecorderLink:
     ``pump()`` must be called once per tick; ``close()`` sends the rest, waits for the sink to
     finish the file and reports whether it succeeded.
     """
+
+    #: :meth:`write_format` formats in the recorder process, off the loop: the hot sensors
+    #: hand it (format, values) instead of their JSON (hilbridge.runtime.step.PhysicsStep)
+    formats_off_loop: ClassVar[bool] = True
 
     def __init__(
         self,

@@ -80,12 +80,11 @@ class PhysicsStep:
         # the truth's and the pose's JSON formatted by the recorder process, if it can
         self._write_fmt = writer(recorder, "write_format")
         self._write = recorder.write
-        #: a recorder process's write_format (a RecorderLink's: it has ``lossless``) for the
-        #: hot sensors' JSON too (the ADXL202 at every step); None for a sink that would
-        #: format it here anyway
+        #: a recorder process's write_format for the hot sensors' JSON too (the ADXL202 at
+        #: every step); None for a sink that would format it here anyway
         self._write_form = (
-            getattr(recorder, "write_format", None)
-            if getattr(recorder, "lossless", None) is not None
+            recorder.write_format  # type: ignore[attr-defined]
+            if getattr(recorder, "formats_off_loop", False)
             else None
         )
         self._truth_ch = recorder.channel(STATE_TOPIC, STATE_SCHEMA_NAME)
