@@ -171,8 +171,12 @@ def _run_sim(args: argparse.Namespace) -> int:
     err = sys.stderr
     bar = progress_of(args)
     bar.simulated(0.0, 0.0, 0.0)  # the bar from the start (the sim reports each second)
+    from hilbridge.runtime.signals import signal_name, stop_signals
+
     log = open_log(args.out, metadata, process=args.log_process)
-    with _kept_only_if_flown(args.out), log as recorder:
+    # Ctrl-C (SIGTERM, SIGHUP) handled, not raised: the loop ends at its next pump and the log
+    # is finished, where a KeyboardInterrupt could land inside a record's write
+    with _kept_only_if_flown(args.out), stop_signals() as stopped, log as recorder:
         from hilbridge.log.inputs import attach_profiles
 
         attach_profiles(
@@ -189,8 +193,17 @@ def _run_sim(args: argparse.Namespace) -> int:
             truth_every=args.truth_every,
             pose_rate_hz=args.pose_rate,
             progress=bar.simulated,
+            stop=lambda: bool(stopped),
         )
     bar.close()
+    if stopped:
+        print(
+            f"hilbridge sim: stopped by {signal_name(stopped[0])} at t = "
+            f"{result.duration_s:.3f} s ({result.steps} steps); the log holds them: "
+            f"{Path(args.out).resolve()}",
+            file=err,
+        )
+        return 128 + stopped[0]
     u = result.final_nu[0]
     print(
         f"{plan.name} {plan.variant}".strip() + f" on {vehicle_profile.vehicle.name}: "

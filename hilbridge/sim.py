@@ -79,8 +79,10 @@ def _fly(
     n_steps: int,
     dt_ns: int,
     progress: Progress | None,
-) -> None:
-    """``n_steps`` steps of the plan's thrust commands, then the state the last one reached."""
+    stop: Callable[[], bool] | None = None,
+) -> int:
+    """``n_steps`` steps of the plan's thrust commands, then the state the last one reached;
+    the steps flown (fewer if ``stop()`` said so, asked at each pump: every 1024 steps)."""
     names = plan.thruster_names
     command_ch = recorder.channel(COMMAND_TOPIC, COMMAND_SCHEMA_NAME)
     cursor = MissionCursor(plan)
@@ -109,6 +111,9 @@ def _fly(
         observe(t_ns)
         if not k & _PUMP_MASK:
             pump()
+            if stop is not None and stop():  # a signal: end here, the log finished cleanly
+                n_steps = k + 1
+                break
         if progress is not None and k % 4096 == 0:
             now = time.perf_counter()
             if now - last_report >= 1.0:
@@ -119,6 +124,7 @@ def _fly(
         commands(end_ns)
     step.final(end_ns)  # the state the last step reached: no step after it
     pump()
+    return n_steps
 
 
 def open_log(path: str, metadata: Mapping[str, Mapping[str, str]], *, process: bool = False) -> Any:
@@ -173,8 +179,13 @@ def simulate(
     truth_every: int = 1,
     pose_rate_hz: float = DEFAULT_POSE_RATE_HZ,
     progress: Progress | None = None,
+    stop: Callable[[], bool] | None = None,
 ) -> SimResult:
-    """Run ``plan`` from rest at the origin for ``duration_s`` (default: the mission's length)."""
+    """Run ``plan`` from rest at the origin for ``duration_s`` (default: the mission's length).
+
+    ``stop()``, asked every 1024 steps, ends the run early (``hilbridge sim``'s signals: SIGINT,
+    SIGTERM, SIGHUP are handled, not raised, so that no record is cut in half); the result
+    and the log then cover the steps flown."""
     if dt_s <= 0:
         raise ValueError(f"dt must be > 0 s, got {dt_s}")
     if truth_every < 1:
@@ -200,7 +211,8 @@ def simulate(
     )
     plant = step.plant
     wall0 = time.perf_counter()
-    _fly(step, plan, recorder, n_steps, dt_ns, progress)
+    planned = n_steps
+    n_steps = _fly(step, plan, recorder, n_steps, dt_ns, progress, stop)
     contact = plant.contact
     wall = time.perf_counter() - wall0
     result = SimResult(
@@ -216,5 +228,8 @@ def simulate(
     warning = result.bounds_warning()
     if warning is not None:
         recorder.event(end_ns, LogLevel.WARNING, f"sim: {warning}", name="contact")
-    recorder.event(end_ns, LogLevel.INFO, f"sim: done, {n_steps} steps")
+    if n_steps < planned:
+        recorder.event(end_ns, LogLevel.WARNING, f"sim: stopped after {n_steps} of {planned} steps")
+    else:
+        recorder.event(end_ns, LogLevel.INFO, f"sim: done, {n_steps} steps")
     return result

@@ -13,8 +13,10 @@ a ``lossless`` link instead: :meth:`RecorderLink.pump` then waits for the pipe w
 end by size alone, as the inline Recorder ends them, so that both write the same file.
 
 If the emulator dies, even by SIGKILL, the pipe closes and the sink finishes the MCAP file
-(summary and footer) with everything it was sent. The sink ignores SIGINT: Ctrl-C reaches the
-whole process group, and the emulator must be the one to decide when the log ends.
+(summary and footer) with everything it was sent. The sink ignores SIGINT, SIGTERM and SIGHUP
+(:data:`hilbridge.runtime.signals.STOP_SIGNALS`): Ctrl-C, a supervisor's SIGTERM to the process
+group and a closed terminal's SIGHUP reach the whole group, and the emulator, which handles
+them, must be the one to decide when the log ends (its pipe's end ends the sink).
 
 With ``--foxglove HOST:PORT`` the sink also serves every record to Foxglove
 (:mod:`hilbridge.log.live`, a thread of its own fed without blocking); it then says on its
@@ -88,16 +90,21 @@ _LEN = struct.Struct("<I")
 #: Linux: ask for a 1 MiB pipe so that a slow disk does not fill it in a few ticks
 _F_SETPIPE_SZ = 1031
 _PIPE_SIZE = 1 << 20
+#: the signals the emulator handles as "stop and finish the log" (hilbridge.runtime.signals),
+#: which the sink ignores: they reach the whole process group
+_STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
 
 def _ignoring_sigint(then: Any = None) -> Any:
-    """A ``preexec_fn`` that ignores SIGINT from before the exec: a Ctrl-C (or ``timeout -s
-    INT``) that reaches the process group while the sink is still importing would otherwise
-    kill it before its own ``signal`` call; an ignored SIGINT stays ignored across exec, and
-    Python then installs no KeyboardInterrupt handler."""
+    """A ``preexec_fn`` that ignores the stop signals from before the exec: a Ctrl-C (or
+    ``timeout -s INT``, a group SIGTERM, a terminal's SIGHUP) that reaches the process group
+    while the sink is still importing would otherwise kill it before its own ``signal`` call;
+    an ignored signal stays ignored across exec, and Python then installs no
+    KeyboardInterrupt handler."""
 
     def setup() -> None:
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        for sig in _STOP_SIGNALS:
+            signal.signal(sig, signal.SIG_IGN)
         if then is not None:
             then()
 
@@ -625,15 +632,10 @@ def run_sink(
     side_inputs: Mapping[str, int] | None = None,
 ) -> int:
     """Read records from stdin (and the side inputs, name → fd) into an MCAP file until EOF
-    of stdin (or SIGTERM)."""
-    stop = False
-
-    def on_term(signum: int, frame: object) -> None:
-        nonlocal stop
-        stop = True
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, on_term)
+    of stdin (the emulator closed it, or died). The stop signals are ignored (module
+    docstring): the emulator decides when the log ends."""
+    for sig in _STOP_SIGNALS:
+        signal.signal(sig, signal.SIG_IGN)
     fd = sys.stdin.fileno()
     sides = {
         sfd: _SideInput(i, name, sfd) for i, (name, sfd) in enumerate((side_inputs or {}).items())
@@ -651,7 +653,7 @@ def run_sink(
         return 3
     try:
         recorder = Recorder(path, compression=compression, chunk_size=chunk_size)
-        while not stop:
+        while True:
             # wait for input, but never longer than the flush interval while messages wait:
             # an idle emulator's last messages reach the disk too
             timeout = (

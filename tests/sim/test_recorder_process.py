@@ -103,6 +103,34 @@ def test_a_killed_sim_leaves_a_readable_log(tmp_path: Path, sig: signal.Signals)
     assert truth == sorted(truth)
 
 
+@pytest.mark.parametrize("mode", [(), ("--log-process",)], ids=["inline", "process"])
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP])
+def test_a_stop_signal_ends_the_sim_at_a_pump_with_every_record_whole(
+    tmp_path: Path, sig: signal.Signals, mode: tuple[str, ...]
+) -> None:
+    """The signal is handled, not raised inside a record's write (where a KeyboardInterrupt
+    once cut a record in half: 'bad marshal data' in the recorder), and sent to the whole group
+    (a supervisor's SIGTERM, a closed terminal's SIGHUP) it does not end the recorder process
+    first: the loop ends at its next pump, says so, and the log is finished and holds every
+    step flown."""
+    out = tmp_path / "s.mcap"
+    p = sim(out, "--duration", "3000", *mode)
+    wait_logging(out, p)
+    os.killpg(p.pid, sig)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 128 + sig, err
+    assert f"hilbridge sim: stopped by {sig.name} at t = " in err.decode()
+    assert group_gone(p.pid)
+    with open_log(str(out)) as log:
+        assert not log.truncated
+        truth = [m.log_time_ns for m in log.iter_messages(["/truth/state"], raw=True)]
+        last = [m.data["message"] for m in log.iter_messages(["/events"])][-1]
+    assert last.startswith("sim: stopped after ") and " of 3000000 steps" in last
+    flown = int(last.split()[3])
+    assert len(truth) == flown + 1 and flown % 1024 == 1  # stopped at a pump, every step kept
+    assert truth == [k * 1_000_000 for k in range(flown + 1)]
+
+
 def test_the_recorder_s_death_is_an_error(tmp_path: Path) -> None:
     out = tmp_path / "d.mcap"
     p = sim(out, "--duration", "3000", "--log-process")
