@@ -142,6 +142,20 @@ def test_any_input_is_survived(
 
 
 def test_the_emulator_still_works_after_the_fuzzing(rig: Rig) -> None:
+    # malformed input on each device named below, here too: under pytest-xdist this test may
+    # run on another worker than the fuzzing (its own rig, with nothing rejected yet)
+    for device in ("adxl202", "gps"):
+        rig.ports[device].write(b"\x00\xff$GARBAGE,1*ZZ\r\n")
+    rig.can.send(can.Message(arbitration_id=0x201, data=b"\x30\xd2\x04", is_extended_id=False))
+    end = time.monotonic() + 20.0
+    while rig.emulator_addr is None:  # the endpoint's address: where its telemetry comes from
+        assert time.monotonic() < end, "no MAVLink telemetry in 20 s"
+        rig.tick(20)
+        with contextlib.suppress(BlockingIOError):
+            rig.emulator_addr = rig.listener.recvfrom(4096)[1]
+    rig.listener.sendto(b"\xfd\x09garbage, not a MAVLink frame", rig.emulator_addr)
+    time.sleep(0.002)
+    rig.tick(20)
     rig.ports["compass"].write(b"go\r")
     got = b""
     end = time.monotonic() + 20.0
