@@ -95,7 +95,7 @@ _PIPE_SIZE = 1 << 20
 _STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
 
-def _ignoring_sigint(then: Any = None) -> Any:
+def _ignoring_stop_signals(then: Any = None) -> Any:
     """A ``preexec_fn`` that ignores the stop signals from before the exec: a Ctrl-C (or
     ``timeout -s INT``, a group SIGTERM, a terminal's SIGHUP) that reaches the process group
     while the sink is still importing would otherwise kill it before its own ``signal`` call;
@@ -203,7 +203,7 @@ class RecorderLink:
                 stdin=subprocess.PIPE,
                 stderr=subprocess.PIPE,
                 stdout=subprocess.PIPE if foxglove is not None else None,
-                preexec_fn=_ignoring_sigint(preexec_fn),
+                preexec_fn=_ignoring_stop_signals(preexec_fn),
                 pass_fds=side_r,
             )
         except BaseException:
