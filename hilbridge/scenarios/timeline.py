@@ -125,12 +125,15 @@ class FaultTimeline:
 
 
 def _shift(reading: Any, name: str, amount: float, rng: np.random.Generator | None) -> Any:
-    """``reading`` with ``name`` (a number or a tuple of numbers) biased or noised."""
-    if (
-        not is_dataclass(reading)
-        or isinstance(reading, type)
-        or name not in {f.name for f in fields(reading)}
-    ):
+    """``reading`` with ``name`` (a number or a tuple of numbers) biased or noised. A reading
+    is a dataclass or a named tuple (the ADXL202's, made at every physics step)."""
+    if isinstance(reading, type):
+        return reading
+    if is_dataclass(reading):
+        names = {f.name for f in fields(reading)}
+    else:
+        names = set(getattr(type(reading), "_fields", ()))
+    if name not in names:
         return reading
     value = getattr(reading, name)
     if value is None:
@@ -145,4 +148,6 @@ def _shift(reading: Any, name: str, amount: float, rng: np.random.Generator | No
         new = one(value)
     else:
         return reading
+    if isinstance(reading, tuple):  # a named tuple
+        return reading._replace(**{name: new})  # type: ignore[attr-defined]
     return replace(reading, **{name: new})

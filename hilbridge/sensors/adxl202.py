@@ -23,8 +23,7 @@ Per axis, one sample per PWM period T2 = R_SET / 125 MΩ:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
-from typing import Any, ClassVar
+from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 
@@ -48,9 +47,12 @@ sin, cos, copysign = math.sin, math.cos, math.copysign
 _TEXTS_KEPT = 4096
 
 
-@dataclass(frozen=True, slots=True)
-class Adxl202Reading:
-    """One PWM period of both axes."""
+class Adxl202Reading(NamedTuple):
+    """One PWM period of both axes.
+
+    A named tuple, not a dataclass: :meth:`Adxl202.sample` makes one at every physics step,
+    and ``tuple.__new__`` builds it in one call where a frozen dataclass sets nine slots
+    (``_fields`` and ``_replace`` stand for ``dataclasses.fields`` and ``replace``)."""
 
     t_ns: int
     #: T1/T2 of the analog PWM output, per axis
@@ -75,24 +77,14 @@ class Adxl202Reading:
         """``to_json()`` as (format, values), ``to_json() == (format % values).encode()``: a
         message the recorder process may format (:func:`hilbridge.log.deferred.writer`'s
         ``write_format``), off the tick that makes a reading every physics step."""
-        return _FORMAT, (
-            self.t_ns / NS_PER_S,
-            self.duty_x,
-            self.duty_y,
-            self.t2,
-            self.t1_counts_x,
-            self.t1_counts_y,
-            self.t2_counts,
-            *self.accel,
-            *self.specific_force,
-        )
+        # the tuple unpacked: a named tuple's field getters cost more than a slot's
+        t_ns, dx, dy, t2, c1x, c1y, c2, (ax, ay), (fx, fy) = self
+        return _FORMAT, (t_ns / NS_PER_S, dx, dy, t2, c1x, c1y, c2, ax, ay, fx, fy)
 
 
-#: the reading's slots' setters (Adxl202.sample builds readings without the frozen __init__)
-_new = object.__new__
-(_set_t, _set_dx, _set_dy, _set_t2, _set_c1x, _set_c1y, _set_c2, _set_accel, _set_force) = (
-    getattr(Adxl202Reading, f.name).__set__ for f in fields(Adxl202Reading)
-)
+#: ``_new(Adxl202Reading, fields)`` is ``Adxl202Reading(*fields)`` without the named tuple's
+#: Python-level ``__new__``
+_new = tuple.__new__
 
 
 def filter_pole(bandwidth_hz: float, t2_s: float) -> float:
@@ -162,25 +154,23 @@ class Adxl202(Sensor[Adxl202Reading]):
     def sample(self, truth: Truth, t_ns: int) -> Adxl202Reading:
         dx, dy, c1x, c1y, c2, fx, fy = self._measure(truth, t_ns)
         dzx, dzy, dsx, dsy = self._decoder
-        # Adxl202Reading(...) with its slots set directly: the frozen dataclass's __init__
-        # calls object.__setattr__ per field (half the cost of this, at every physics step)
-        r = _new(Adxl202Reading)
-        _set_t(r, t_ns)
-        _set_dx(r, dx)
-        _set_dy(r, dy)
-        _set_t2(r, self.t2_s)
-        _set_c1x(r, c1x)
-        _set_c1y(r, c1y)
-        _set_c2(r, c2)
-        _set_accel(
-            r,
+        return _new(
+            Adxl202Reading,
             (
-                (c1x / c2 - dzx) / dsx * STANDARD_GRAVITY_M_S2,
-                (c1y / c2 - dzy) / dsy * STANDARD_GRAVITY_M_S2,
+                t_ns,
+                dx,
+                dy,
+                self.t2_s,
+                c1x,
+                c1y,
+                c2,
+                (
+                    (c1x / c2 - dzx) / dsx * STANDARD_GRAVITY_M_S2,
+                    (c1y / c2 - dzy) / dsy * STANDARD_GRAVITY_M_S2,
+                ),
+                (fx, fy),
             ),
         )
-        _set_force(r, (fx, fy))
-        return r
 
     def sample_json(self, truth: Truth, t_ns: int) -> bytes:
         # the suite's path at 1 kHz: the same message without building the dataclass

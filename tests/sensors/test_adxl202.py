@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import itertools
 import math
+import pickle
 import struct
-from dataclasses import fields, replace
+from dataclasses import FrozenInstanceError, replace
 
 import numpy as np
 import pytest
@@ -18,6 +19,8 @@ from hilbridge.model.truth import Truth
 from hilbridge.model.vehicle import Vehicle
 from hilbridge.profiles import load_mission_profile
 from hilbridge.profiles.sensors import Adxl202Profile
+from hilbridge.scenarios.profile import Fault, FaultKind
+from hilbridge.scenarios.timeline import FaultTimeline
 from hilbridge.seeding import stream
 from hilbridge.sensors.adxl202 import Adxl202, Adxl202Reading
 from hilbridge.sensors.mounting import specific_force
@@ -242,7 +245,7 @@ def test_the_message_is_the_readings_and_the_specific_force_the_mountings(
         # the reading sample() sets slot by slot is the one the dataclass's __init__ makes
         fmt, values = reading.json_form()
         assert (fmt % values).encode() == message
-        built = Adxl202Reading(*(getattr(reading, f.name) for f in fields(Adxl202Reading)))
+        built = Adxl202Reading(*(getattr(reading, name) for name in Adxl202Reading._fields))
         assert built == reading and repr(built) == repr(reading)
         f = specific_force(tr, profile.position_m, SITE.gravity_m_s2)
         expected = tuple(u[0] * f[0] + u[1] * f[1] + u[2] * f[2] for u in (ux, uy))
@@ -276,3 +279,28 @@ def test_a_run_in_the_plane_of_surge_reads_the_projection_signed_zeros_included(
             expected = tuple(a[0] * f[0] + a[1] * f[1] + a[2] * f[2] for a in (ux, uy))
             assert struct.pack("<2d", *reading.specific_force) == struct.pack("<2d", *expected)
             k += 1
+
+
+def test_a_reading_is_an_immutable_value_that_a_fault_can_bias(vehicle: Vehicle) -> None:
+    """The reading sample() builds with tuple.__new__ is the one its constructor makes: equal
+    by value, immutable, pickled whole, and a scenario's sensor.bias_step on ``accel`` (a
+    named tuple's _replace, not dataclasses.replace) biases that field alone."""
+    reading = run(shipped(vehicle), truth(attitude_deg=(0.0, 10.0, 0.0)), 3)[-1]
+    assert isinstance(reading, Adxl202Reading)
+    again = Adxl202Reading(**reading._asdict())
+    assert again == reading and hash(again) == hash(reading) and repr(again) == repr(reading)
+    assert reading != reading._replace(t2_counts=reading.t2_counts + 1)
+    assert pickle.loads(pickle.dumps(reading)) == reading
+    # AttributeError: what the frozen dataclass raised too (FrozenInstanceError is one)
+    assert issubclass(FrozenInstanceError, AttributeError)
+    with pytest.raises(AttributeError):
+        reading.accel = (0.0, 0.0)  # type: ignore[misc]
+    faults = FaultTimeline(
+        (Fault(FaultKind.SENSOR_BIAS_STEP, 0.0, 1.0, "adxl202", "accel", 0.5),), seed=0
+    )
+    faults.advance(0)
+    biased = faults.reading("adxl202", reading)
+    assert isinstance(biased, Adxl202Reading)
+    assert biased.accel == (reading.accel[0] + 0.5, reading.accel[1] + 0.5)
+    assert biased._replace(accel=reading.accel) == reading
+    assert b'"accel":[' in biased.to_json() and biased.to_json() != reading.to_json()
