@@ -20,7 +20,6 @@ log time (a batch run has no wall time worth logging).
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Sequence
-from typing import NamedTuple
 
 from hilbridge.devices.base import Sink
 from hilbridge.events import log_contact_events
@@ -34,20 +33,8 @@ from hilbridge.model.plant import Plant
 from hilbridge.model.truth import Truth
 from hilbridge.model.vehicle import Vehicle
 from hilbridge.scenarios.timeline import FaultTimeline
-from hilbridge.sensors.base import Reading
-from hilbridge.sensors.suite import SensorSuite
+from hilbridge.sensors.suite import Delivery, SensorSuite
 from hilbridge.units import NS_PER_S
-
-
-class Delivery(NamedTuple):
-    """A reading for the devices that subscribe to its sensor (``repeat`` times: a scenario's
-    ``sensor.wrong_rate`` above 1 makes a sensor talk too fast). A named tuple: made on the
-    tick for every reading a device takes, at a third of a frozen dataclass's cost."""
-
-    name: str
-    reading: Reading
-    repeat: int = 1
-
 
 #: ``_new(Delivery, fields)``: the named tuple made without its Python-level ``__new__``
 _new = tuple.__new__
@@ -196,7 +183,20 @@ class PhysicsStep:
                 self._write_form,
             )
             return []
-        return self._sample(plant.last_truth(), wall)
+        truth, faults = plant.last_truth(), self.faults
+        if faults is None or not faults.active:  # the emulator's usual step: no fault acting
+            out = sensors.sample_hot(
+                truth,
+                self.readings,
+                self.deliver,
+                self._write,
+                self._write_fmt,
+                self._sensor_ch,
+                wall,
+            )
+            if out is not None:
+                return out
+        return self._sample(truth, wall)
 
     def _sample(self, truth: Truth, wall: int | None) -> list[Delivery]:
         write, faults, deliver = self.recorder.write, self.faults, self.deliver

@@ -113,6 +113,16 @@ class Sample(NamedTuple):
     reading: Reading | None
 
 
+class Delivery(NamedTuple):
+    """A reading for the devices that subscribe to its sensor (``repeat`` times: a scenario's
+    ``sensor.wrong_rate`` above 1 makes a sensor talk too fast). A named tuple: made on the
+    tick for every reading a device takes, at a third of a frozen dataclass's cost."""
+
+    name: str
+    reading: Reading
+    repeat: int = 1
+
+
 #: ``_new(Sample, fields)`` is ``Sample(*fields)`` without the named tuple's Python-level
 #: ``__new__`` (one a reading, a thousand a second)
 _new = tuple.__new__
@@ -274,6 +284,60 @@ class SensorSuite:
             self._cold_due_ns = min(cold, default=NEVER_NS)
         elif self._cold_due_ns < earliest:
             earliest = self._cold_due_ns
+        self.next_due_ns = earliest
+        return out
+
+    def sample_hot(
+        self,
+        truth: Truth,
+        readings: frozenset[str],
+        deliver: frozenset[str],
+        write: Callable[[int, int, bytes, int | None], None],
+        write_fmt: Callable[[int, int, str, tuple[Any, ...], int | None], None],
+        channels: dict[str, int],
+        wall: int | None,
+    ) -> list[Delivery] | None:
+        """:meth:`sample_due` and the caller's logging of its readings in one, for the
+        emulator's usual step: only the hot sensors can be due (at every step the ADXL202)
+        and none has extra forms; None when that is not so (call :meth:`sample_due`). The
+        caller has no fault acting on readings now.
+
+        A sensor in ``readings`` gives its reading, logged at once (its ``json_form()``
+        through ``write_fmt``, a sensor that offers ``sample_form``; else ``to_json()``
+        through ``write``) and, if in ``deliver``, returned as a :class:`Delivery`; any other
+        logs its JSON. The same writes, in the same order, as :meth:`sample_due` and the
+        caller's walk of its samples: no :class:`Sample` made, no list walked again."""
+        t = truth.t_ns
+        cold_due = self._cold_due_ns
+        if t >= cold_due or not self._hot_json:
+            return None
+        out: list[Delivery] = []
+        earliest = cold_due
+        for slot in self._hot:
+            due = slot.due_ns
+            if due <= t:
+                period, name = slot.period_ns, slot.name
+                channel = channels[slot.topic]
+                if name not in readings:
+                    sample_json = slot.sample_json
+                    while due <= t:
+                        write(channel, due, sample_json(truth, due), wall)
+                        due += period
+                else:
+                    sample, formed, wanted = slot.sensor.sample, slot.sample_form, name in deliver
+                    while due <= t:
+                        reading = sample(truth, due)
+                        if formed is None:
+                            write(channel, due, reading.to_json(), wall)
+                        else:  # the same bytes, formatted by the recorder process
+                            fmt, values = reading.json_form()  # type: ignore[attr-defined]
+                            write_fmt(channel, due, fmt, values, wall)
+                        if wanted:
+                            out.append(_new(Delivery, (name, reading, 1)))
+                        due += period
+                slot.due_ns = due
+            if due < earliest:
+                earliest = due
         self.next_due_ns = earliest
         return out
 
