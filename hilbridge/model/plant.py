@@ -141,7 +141,9 @@ class Plant:
         nxt, deriv, tau_next = self._raw_step(
             state, tau, self._tau_cmd, cur, dt_s, lag[0], lag[1], k1
         )
-        if not isfinite(sum(nxt)):
+        # from 0.0, not sum()'s int 0: the same additions (0.0 + x₀, …), so the same sum, without
+        # its int start's generic first addition (some 240 instructions a step)
+        if not isfinite(sum(nxt, 0.0)):
             raise ModelError(f"the state diverged at t = {self.t_ns / NS_PER_S:.3f} s")
         if self._kick is not None:
             deriv = _kicked(deriv, self._kick)
