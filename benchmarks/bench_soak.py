@@ -1,6 +1,6 @@
 """Soak: `hilbridge run` for a long time with every device and a client; memory must stay flat.
 
-    python benchmarks/bench_soak.py [--minutes 60] [--rt-priority N] [--foxglove]
+    python benchmarks/bench_soak.py [--minutes 60] [--rt-priority N] [--wait spin] [--foxglove]
 
 The client of bench_realtime.py (reads every port, 20 Hz setpoints over slcan) runs against
 the default bridge. Every 10 s the emulator's and the recorder's resident memory (VmRSS) is
@@ -135,6 +135,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--minutes", type=float, default=60.0)
     ap.add_argument("--rt-priority", type=int, default=0)
+    ap.add_argument(
+        "--wait",
+        choices=("hybrid", "sleep", "spin"),
+        help="the run's --wait (default: the run's own, $HILBRIDGE_WAIT or hybrid)",
+    )
     ap.add_argument("--foxglove", action="store_true", help="with the live view and a client")
     ap.add_argument(
         "--probe-minutes",
@@ -164,6 +169,7 @@ def main() -> None:
             str(seconds + 5),
             "--rt-priority",
             str(args.rt_priority),
+            *(["--wait", args.wait] if args.wait else []),
             *(["--foxglove", "127.0.0.1:0"] if args.foxglove else []),
         ],
         env=env,
@@ -208,7 +214,10 @@ def main() -> None:
     probe_windows += probe(args.probe_minutes - round(args.probe_minutes / 2))
     timed = [(m.log_time_ns, m.data) for m in open_log(mcap).iter_messages(["/runtime/ticks"])]
     ticks = [d for _, d in timed]
-    print(f"soak: {args.minutes:.0f} min, rt-priority {args.rt_priority}")
+    print(
+        f"soak: {args.minutes:.0f} min, rt-priority {args.rt_priority}, "
+        f"wait {args.wait or os.environ.get('HILBRIDGE_WAIT') or 'hybrid'}"
+    )
     for name, mem in (("emulator", emu_mem), ("recorder", rec_mem)):
         if mem:
             print(
