@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import contextlib
 import gc
-import statistics
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 
@@ -24,6 +23,23 @@ MIX_SECONDS = 2
 #: the run histograms have 100 ns bins up to 50 ms (the last bin holds everything beyond)
 _BIN_NS = 100
 _BINS = 500_000
+
+
+def _count(bins: dict[int, int], value_ns: int) -> None:
+    """One more value in ``bins`` (counts per :data:`_BIN_NS` bin, the last bin open)."""
+    b = min(value_ns // _BIN_NS, _BINS)
+    bins[b] = bins.get(b, 0) + 1
+
+
+def _median_of_bins(bins: dict[int, int], n: int) -> int:
+    """The median of the ``n`` values counted in ``bins``, at the bins' resolution (the
+    lower edge of the bin that holds it, as the run's lateness quantiles)."""
+    target, seen = 0.5 * (n - 1), 0
+    for b in sorted(bins):
+        seen += bins[b]
+        if seen > target:
+            return b * _BIN_NS
+    return 0
 
 
 def _quantile(sorted_values: list[int], q: float) -> int:
@@ -53,7 +69,8 @@ class TickSummary:
     stalls_over_1ms: int = 0
     stalls_over_3ms: int = 0
     #: per phase (:data:`PHASES`): its work's median and 99th percentile (ns); a run's
-    #: summary gives the median over its seconds of each; empty when no phases were recorded
+    #: summary gives the median over its seconds of each (at 100 ns resolution); empty when
+    #: no phases were recorded
     phase_p50_ns: dict[str, int] = field(default_factory=dict)
     phase_p99_ns: dict[str, int] = field(default_factory=dict)
 
@@ -106,7 +123,13 @@ class TickStats:
         #: reference of :meth:`mix_p50`, whose answers are cached until the next roll
         self._ref: list[list[tuple[int, ...]]] = []
         self._mix_p50: dict[int, tuple[int, ...]] = {}
-        self._second_phases: list[tuple[dict[str, int], dict[str, int]]] = []
+        #: per phase, the seconds' medians and 99th percentiles as counts per 100 ns bin
+        #: (sparse): the run summary's median over the seconds of each, in memory that does
+        #: not grow with the run's length (a list of each second's two dicts grew 0.8 KB a
+        #: second: 2.8 MiB an hour, bench_soak.py)
+        self._second_p50: dict[str, dict[int, int]] = {n: {} for n in PHASES}
+        self._second_p99: dict[str, dict[int, int]] = {n: {} for n in PHASES}
+        self._seconds_with_phases = 0
         self._overruns = 0
         self._run_hist = [0] * (_BINS + 1)
         self._run_work_hist = [0] * (_BINS + 1)
@@ -206,7 +229,10 @@ class TickStats:
         self._run_stalls = [a + b for a, b in zip(self._run_stalls, stalls, strict=True)]
         if rows:
             self.last_phase_p50 = tuple(p50.values())
-            self._second_phases.append((p50, p99))
+            for name in PHASES:
+                _count(self._second_p50[name], p50[name])
+                _count(self._second_p99[name], p99[name])
+            self._seconds_with_phases += 1
             self._ref.insert(0, rows)
             del self._ref[MIX_SECONDS:]
             self._mix_p50 = {}
@@ -242,9 +268,9 @@ class TickStats:
             return _BINS * _BIN_NS
 
         h, w = self._run_hist, self._run_work_hist
-        secs = self._second_phases
-        p50 = {n: int(statistics.median(s[0][n] for s in secs)) for n in PHASES} if secs else {}
-        p99 = {n: int(statistics.median(s[1][n] for s in secs)) for n in PHASES} if secs else {}
+        n = self._seconds_with_phases
+        p50 = {k: _median_of_bins(self._second_p50[k], n) for k in PHASES} if n else {}
+        p99 = {k: _median_of_bins(self._second_p99[k], n) for k in PHASES} if n else {}
         return TickSummary(
             ticks=self._run_ticks,
             overruns=self._run_overruns,

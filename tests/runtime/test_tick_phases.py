@@ -69,6 +69,49 @@ def test_stats_summarise_the_phases_per_second_and_for_the_run() -> None:
     assert stats.run_summary().phase_p50_ns["plant"] == 1000
 
 
+def test_the_run_summary_takes_the_median_of_the_seconds_phases() -> None:
+    stats = TickStats()
+    assert stats.run_summary().phase_p50_ns == {}  # no second rolled yet
+    for plant_ns in (40_050, 10_000, 30_070, 20_000, 50_000):  # a second each, one tick
+        stats.record(0, 100 * US, False)
+        stats.record_phases(1 * US, plant_ns, 1 * US, 1 * US, 1 * US, 0)
+        stats.roll()
+    run = stats.run_summary()
+    # the median second's, at 100 ns resolution (as the run's lateness quantiles)
+    assert run.phase_p50_ns["plant"] == 30_000 and run.phase_p99_ns["plant"] == 30_000
+    assert run.phase_p50_ns["input"] == 1 * US
+
+
+def test_the_run_statistics_do_not_grow_with_the_seconds() -> None:
+    """A soak of an hour rolls 3,600 seconds: what the run keeps of them must not grow (a list
+    of each second's phase figures grew 0.8 KB a second, 2.8 MiB an hour)."""
+    import gc
+    import tracemalloc
+
+    stats = TickStats()
+
+    def seconds(n: int, offset: int) -> None:
+        for k in range(n):
+            for j in range(3):
+                stats.record(k, 1000 + j, False)
+                stats.record_phases(*_us(20, 25 + (k + offset) % 7, 15, 30, 1), 0)
+            stats.roll()
+
+    seconds(50, 0)
+    tracemalloc.start()
+    try:
+        seconds(50, 3)  # every bin this run will use is made
+        gc.collect()  # (a full collection also empties the free lists: count what stays)
+        before = tracemalloc.get_traced_memory()[0]
+        seconds(3000, 5)
+        gc.collect()
+        grown = tracemalloc.get_traced_memory()[0] - before
+    finally:
+        tracemalloc.stop()
+    assert grown < 20_000, f"the run's statistics grew {grown} B over 3,000 seconds"
+    assert stats.run_summary().ticks == 3 * 3100
+
+
 @pytest.mark.parametrize(
     ("work", "cpu", "wall", "phases", "medians", "expected"),
     [
