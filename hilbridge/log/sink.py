@@ -85,30 +85,12 @@ from hilbridge.log.schemas import (
     register_schema,
 )
 from hilbridge.log.topics import EVENTS_TOPIC
+from hilbridge.runtime.signals import ignore_stop_signals, ignoring_stop_signals
 
 _LEN = struct.Struct("<I")
 #: Linux: ask for a 1 MiB pipe so that a slow disk does not fill it in a few ticks
 _F_SETPIPE_SZ = 1031
 _PIPE_SIZE = 1 << 20
-#: the signals the emulator handles as "stop and finish the log" (hilbridge.runtime.signals),
-#: which the sink ignores: they reach the whole process group
-_STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
-
-
-def _ignoring_stop_signals(then: Any = None) -> Any:
-    """A ``preexec_fn`` that ignores the stop signals from before the exec: a Ctrl-C (or
-    ``timeout -s INT``, a group SIGTERM, a terminal's SIGHUP) that reaches the process group
-    while the sink is still importing would otherwise kill it before its own ``signal`` call;
-    an ignored signal stays ignored across exec, and Python then installs no
-    KeyboardInterrupt handler."""
-
-    def setup() -> None:
-        for sig in _STOP_SIGNALS:
-            signal.signal(sig, signal.SIG_IGN)
-        if then is not None:
-            then()
-
-    return setup
 
 
 class RecorderLink:
@@ -203,7 +185,7 @@ class RecorderLink:
                 stdin=subprocess.PIPE,
                 stderr=subprocess.PIPE,
                 stdout=subprocess.PIPE if foxglove is not None else None,
-                preexec_fn=_ignoring_stop_signals(preexec_fn),
+                preexec_fn=ignoring_stop_signals(preexec_fn),
                 pass_fds=side_r,
             )
         except BaseException:
@@ -634,8 +616,7 @@ def run_sink(
     """Read records from stdin (and the side inputs, name → fd) into an MCAP file until EOF
     of stdin (the emulator closed it, or died). The stop signals are ignored (module
     docstring): the emulator decides when the log ends."""
-    for sig in _STOP_SIGNALS:
-        signal.signal(sig, signal.SIG_IGN)
+    ignore_stop_signals()
     fd = sys.stdin.fileno()
     sides = {
         sfd: _SideInput(i, name, sfd) for i, (name, sfd) in enumerate((side_inputs or {}).items())

@@ -34,6 +34,29 @@ def stop_signals(on_stop: Callable[[], None] = lambda: None) -> Iterator[list[in
             signal.signal(sig, old)
 
 
+def ignore_stop_signals() -> None:
+    """Ignore :data:`STOP_SIGNALS` in this process: a helper process of a run (the recorder,
+    the camera worker) that a Ctrl-C, a supervisor's SIGTERM or a closed terminal's SIGHUP
+    reaches through the process group, and that the emulator ends itself (EOF on its input)
+    after finishing the run."""
+    for sig in STOP_SIGNALS:
+        signal.signal(sig, signal.SIG_IGN)
+
+
+def ignoring_stop_signals(then: Callable[[], None] | None = None) -> Callable[[], None]:
+    """A ``preexec_fn`` that calls :func:`ignore_stop_signals` before the exec, then ``then``:
+    a stop signal that reaches the group while the helper still imports would otherwise kill
+    it before its own ``signal`` call; an ignored signal stays ignored across exec, and Python
+    then installs no KeyboardInterrupt handler."""
+
+    def setup() -> None:
+        ignore_stop_signals()
+        if then is not None:
+            then()
+
+    return setup
+
+
 def signal_name(signum: int) -> str:
     """``SIGTERM`` for 15."""
     return signal.Signals(signum).name

@@ -28,7 +28,6 @@ import fcntl
 import json
 import os
 import select
-import signal
 import subprocess
 import sys
 import time
@@ -38,6 +37,7 @@ from typing import Any, Final
 from hilbridge.errors import CameraError
 from hilbridge.log.live import is_loopback
 from hilbridge.model.truth import Truth
+from hilbridge.runtime.signals import ignoring_stop_signals
 from hilbridge.vision import poses
 from hilbridge.vision.camera import StereoRig
 from hilbridge.vision.mjpeg import MODEL_TIME_HEADER, SEQUENCE_HEADER
@@ -46,19 +46,6 @@ from hilbridge.vision.spec import CameraSpec
 #: Linux: the pose pipe's size; 4 KiB holds 56 poses, far more than a worker ever lags
 _F_SETPIPE_SZ: Final = 1031
 _POSE_PIPE_BYTES: Final = 4096
-
-
-def _ignoring_sigint(then: Callable[[], None] | None) -> Callable[[], None]:
-    """A ``preexec_fn`` that ignores SIGINT from before the exec, as the recorder's does
-    (:mod:`hilbridge.log.sink`): a Ctrl-C reaching the process group while the worker still
-    imports would kill it before its own ``signal`` call; the emulator decides when it ends."""
-
-    def setup() -> None:
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-        if then is not None:
-            then()
-
-    return setup
 
 
 class StereoCamera:
@@ -126,7 +113,7 @@ class StereoCamera:
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
             pass_fds=pass_fds,
-            preexec_fn=_ignoring_sigint(self._preexec_fn),
+            preexec_fn=ignoring_stop_signals(self._preexec_fn),
         )
         assert self._proc.stdin is not None and self._proc.stdout is not None
         self._fd = self._proc.stdin.fileno()

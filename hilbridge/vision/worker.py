@@ -5,8 +5,10 @@ emulator's handle on it is :class:`hilbridge.vision.process.StereoCamera`).
 **In.** Poses on stdin (:mod:`hilbridge.vision.poses`, one record per frame). The worker takes
 what the pipe holds, renders the newest pose and drops the older ones (counted: a frame not
 rendered before the next pose arrived was not ready in time); the emulator never waits.
-EOF on stdin (the emulator closed it, or died) ends the worker. SIGINT is ignored (Ctrl-C
-reaches the whole process group, and the emulator decides when the run ends); SIGTERM ends it.
+EOF on stdin (the emulator closed it, or died) ends the worker. SIGINT, SIGTERM and SIGHUP
+are ignored, as the recorder ignores them (:func:`hilbridge.runtime.signals.ignore_stop_signals`):
+a Ctrl-C, a supervisor's SIGTERM or a closed terminal reaches the whole process group, and the
+emulator decides when the run ends. A worker alone ends at EOF on stdin (or SIGKILL).
 
 **Only what is taken is rendered.** A frame is rendered at once (and JPEG-encoded for the
 streams that have clients) when a stream has a client or the log takes it; else it is
@@ -31,7 +33,6 @@ import contextlib
 import json
 import os
 import select
-import signal
 import sys
 import threading
 import time
@@ -45,6 +46,7 @@ import numpy as np
 from hilbridge.log.schemas import LogLevel
 from hilbridge.log.side import SideLink
 from hilbridge.log.topics import stereo_calibration_topic, stereo_image_topic
+from hilbridge.runtime.signals import ignore_stop_signals
 from hilbridge.vision import log_messages as lm
 from hilbridge.vision.camera import EYES, FRAME_IDS, StereoRig
 from hilbridge.vision.mjpeg import Frame, FrameHub, MjpegServer
@@ -306,7 +308,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--port", type=int, default=0)
     parser.add_argument("--log-fd", type=int, default=None, help="a side input of the recorder")
     args = parser.parse_args(argv)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    ignore_stop_signals()
     warnings.simplefilter("once")
     np.seterr(all="ignore")  # rays along a plane of open water; never a stream of warnings
     cv2.setNumThreads(1)  # one core: the machine's others are the tick's and the recorder's
@@ -321,10 +323,6 @@ def main(argv: list[str] | None = None) -> int:
         out.write({"error": f"camera: {exc}"}, True)
         return 2
 
-    def on_term(signum: int, frame: object) -> None:
-        worker.stop()
-
-    signal.signal(signal.SIGTERM, on_term)
     try:
         return worker.run(out)
     finally:

@@ -328,6 +328,29 @@ def test_a_stuck_worker_costs_the_tick_nothing_and_a_dead_one_is_noticed() -> No
         cam.close()
 
 
+def test_the_stop_signals_leave_the_worker_to_the_emulator() -> None:
+    """SIGINT, SIGTERM and SIGHUP reach a run's whole process group: the worker ignores them,
+    as the recorder does, and ends when the emulator closes its poses (EOF), with its counters."""
+    cam = StereoCamera(_spec())
+    cam.start()
+    try:
+        pid = cam._proc.pid  # type: ignore[union-attr]
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+            os.kill(pid, sig)
+        for k in range(20):
+            t = k * PERIOD_NS
+            cam.offer_pose(t, truth(t, (1.0, 0.0, 2.0, 0.0, 0.0, 0.0)))
+            time.sleep(0.02)
+        assert cam.check(), cam.failed
+        assert _get(cam.endpoint()["index"])[0] == 200  # still serving
+        counters = cam.close()
+        assert not cam.failed, cam.failed
+        assert cam._proc.returncode == 0  # type: ignore[union-attr]
+        assert counters["offered"] == 20
+    finally:
+        cam.close()
+
+
 def test_a_busy_port_is_a_clear_error() -> None:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
