@@ -11,8 +11,10 @@ Prints:
     a run as a sweep without --keep-logs flies it (hilbridge.sweep.run.simulate_tapped: no
     MCAP, only the sensors its yields read, the truth every 10th step, no pose) yielding
     metrics only (no sensor) and identify from the onboard path (the ADXL202 alone); targets
-    ≥ 0.35× (full) and ≥ 0.7× (metrics only); and a profile of the full-logging (its loop's
-    process alone) and metrics-only loops by part (model, sensors, JSON, MCAP writer);
+    ≥ 0.35× (full) and ≥ 0.7× (metrics only); the CPU per step of the full-logging runs (the
+    loop's thread and process inline; the loop's thread and the recorder process with
+    --log-process: which of the two sets the pace); and a profile of the full-logging (inline)
+    and metrics-only loops by part (model, sensors, JSON, MCAP writer);
   * start-up: `hilbridge --version` and `--help` against `python -c pass` (target ≤ 3×);
   * a sweep of --runs runs (the paper's 41 s experiment, metrics only) on a LocalCluster of 1
     and of 2 workers: runs per second and the speed-up (target ≥ 1.8× on 2 cores);
@@ -28,6 +30,7 @@ import argparse
 import cProfile
 import os
 import pstats
+import resource
 import statistics
 import subprocess
 import sys
@@ -73,23 +76,64 @@ def fast_rate(seconds: float) -> float:
     return n / (time.perf_counter() - t0)
 
 
+#: µs per step of each inline full-logging run: CPU of the loop's thread, of the whole process
+#: (its MCAP chunk thread's compression too)
+INLINE_CPU: list[tuple[float, float]] = []
+#: µs per step of each --log-process run, by kind ("full", "full-pinned"): CPU of the loop's
+#: thread, its wall time, CPU of the recorder process (from its start-up's end to its exit)
+PROCESS_CPU: dict[str, list[tuple[float, float, float]]] = {"full": [], "full-pinned": []}
+
+
+def children_cpu_s() -> float:
+    """CPU seconds of this process's waited-for children (the recorder processes)."""
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
 def sim_rate(kind: str, seconds: float, tmp: Path) -> float:
     """steps/s of simulate's loop (SimResult.steps_per_s), over runs of `seconds` simulated:
-    "full" as `hilbridge sim` logs, else a sweep's run yielding ``kind``."""
-    if kind == "full":  # `hilbridge sim`'s default: the recorder process
+    "full-inline" as `hilbridge sim` logs, "full" as `hilbridge sim --log-process` does,
+    "full-pinned" the same with the loop on the last CPU and the recorder on the others (the
+    placement of `hilbridge run`: hilbridge.runtime.affinity), else a sweep's run yielding
+    ``kind``. The full ones note their CPU per step (INLINE_CPU, PROCESS_CPU)."""
+    if kind in PROCESS_CPU:  # --log-process: the recorder process
+        import psutil
+
+        from hilbridge.runtime.affinity import plan_placement
+
         v = load_vehicle("adelaide_auv")
         plan = build_plan(load_mission_profile("step_thrust"), v.thrusters)
-        with open_log(str(tmp / "full.mcap"), {}) as link:
-            link.wait_started()  # its imports are not the loop's
-            t0 = time.perf_counter()
-            steps = simulate(v, plan, link, duration_s=seconds).steps
-        # until the recorder has finished the file: its backlog is part of the run
-        return steps / (time.perf_counter() - t0)
+        allowed = os.sched_getaffinity(0)
+        placement = plan_placement() if kind == "full-pinned" else None
+        children0 = children_cpu_s()
+        try:
+            with open_log(str(tmp / "full.mcap"), {}, process=True) as link:
+                link.wait_started()  # its imports are not the loop's
+                if placement is not None:  # its chunk thread, started later, inherits this
+                    os.sched_setaffinity(link.pid, placement.helper_cpus)
+                    os.sched_setaffinity(0, placement.loop_cpus)
+                started = psutil.Process(link.pid).cpu_times()
+                t0, cpu0 = time.perf_counter(), time.thread_time()
+                steps = simulate(v, plan, link, duration_s=seconds).steps
+                loop_wall, loop_cpu = time.perf_counter() - t0, time.thread_time() - cpu0
+            # until the recorder has finished the file: its backlog is part of the run
+            wall = time.perf_counter() - t0
+        finally:
+            os.sched_setaffinity(0, allowed)
+        recorder = children_cpu_s() - children0 - (started.user + started.system)
+        us = 1e6 / steps
+        PROCESS_CPU[kind].append((loop_cpu * us, loop_wall * us, recorder * us))
+        return steps / wall
     if kind == "full-inline":
         v = load_vehicle("adelaide_auv")
         plan = build_plan(load_mission_profile("step_thrust"), v.thrusters)
         with Recorder(tmp / "full.mcap", chunk_size=CHUNK_SIZE) as rec:
-            return simulate(v, plan, rec, duration_s=seconds).steps_per_s
+            cpu0, process0 = time.thread_time(), time.process_time()
+            result = simulate(v, plan, rec, duration_s=seconds)
+            loop_cpu = time.thread_time() - cpu0
+        us = 1e6 / result.steps
+        INLINE_CPU.append((loop_cpu * us, (time.process_time() - process0) * us))
+        return result.steps_per_s
     spec = write_spec(tmp, seconds, 1, kind)
     return float(simulate_tapped(spec, setup_run(spec, spec.params(0)), None, 0).result.steps_per_s)
 
@@ -100,6 +144,7 @@ def loop_ratios(seconds: float, repeats: int) -> None:
         kinds = {
             "full logging": "full-inline",
             "full, --log-process": "full",
+            "  the same, pinned": "full-pinned",
             "sweep: metrics": "metrics",
             "sweep: identify": "identify",
         }
@@ -114,7 +159,18 @@ def loop_ratios(seconds: float, repeats: int) -> None:
         for name in rates:
             r = statistics.median(rates[name])
             goal = f"   (target >= {targets[name]}x)" if name in targets else ""
-            print(f"  {name:<15} {r:9,.0f} steps/s  {r / base:5.2f}x the fast path{goal}")
+            print(f"  {name:<20} {r:9,.0f} steps/s  {r / base:5.2f}x the fast path{goal}")
+        fast_us = 1e6 / base
+        loop, proc = (statistics.median(c) for c in zip(*INLINE_CPU, strict=True))
+        print(f"  CPU per step (medians; the fast path {fast_us:.1f} us of wall):")
+        print(f"    inline:        the loop's thread {loop:5.1f} us, its process {proc:5.1f} us "
+              "(the chunk thread's compression too)")  # fmt: skip
+        for kind, runs in PROCESS_CPU.items():
+            loop, wall, rec = (statistics.median(c) for c in zip(*runs, strict=True))
+            what = "--log-process:" if kind == "full" else "  pinned:     "
+            print(f"    {what} the loop's thread {loop:5.1f} us ({wall - loop:4.1f} us of its "
+                  f"{wall:.1f} us off the CPU: waiting for the pipe, or preempted), the "
+                  f"recorder process {rec:5.1f} us")  # fmt: skip
         profile(seconds, tmp, "full")
         profile(seconds, tmp, "metrics")
 
@@ -123,7 +179,7 @@ def profile(seconds: float, tmp: Path, kind: str) -> None:
     v = load_vehicle("adelaide_auv")
     plan = build_plan(load_mission_profile("step_thrust"), v.thrusters)
     prof = cProfile.Profile()
-    if kind == "full":  # the loop's process alone: the recorder process's work is not in it
+    if kind == "full":  # inline, as `hilbridge sim` logs (not the chunk thread: cProfile sees one)
         with open_log(str(tmp / "prof.mcap"), {}) as rec:
             prof.enable()
             simulate(v, plan, rec, duration_s=seconds)

@@ -229,6 +229,11 @@ class RecorderLink:
         for name, values in (metadata or {}).items():
             self.add_metadata(name, values)
 
+    @property
+    def pid(self) -> int:
+        """The recorder process's id (to read its CPU time: benchmarks/bench_sweep.py)."""
+        return self._proc.pid
+
     # --- side inputs (module docstring) ----------------------------------------------------
 
     def side_input_fd(self, name: str) -> int:
