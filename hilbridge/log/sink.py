@@ -87,6 +87,12 @@ from hilbridge.log.schemas import (
 from hilbridge.log.topics import EVENTS_TOPIC
 
 _LEN = struct.Struct("<I")
+#: records a lossless link holds before it packs them (one marshal call) without waiting for
+#: the pump: a batch simulation's records of 1024 steps between two pumps (some 4,000 tuples
+#: alive) set off the cyclic GC a dozen times in 10 s simulated, 0.75 us a step of the loop's
+#: CPU, and were cold in the cache when marshalled; packed every 256, no GC and 2.7 us (9 %)
+#: less CPU a step (hilbridge sim --log-process)
+_PACK_AT = 256
 #: Linux: ask for a 1 MiB pipe so that a slow disk does not fill it in a few ticks
 _F_SETPIPE_SZ = 1031
 _PIPE_SIZE = 1 << 20
@@ -157,6 +163,10 @@ class RecorderLink:
         os.unlink(self.path)
 
         self.max_backlog = max_backlog
+        #: bytes waiting above which a message is dropped: never for a lossless link, whose
+        #: pump waits instead (and which packs records between pumps: _PACK_AT)
+        self._drop_above = math.inf if lossless else max_backlog
+        self._pack_at = _PACK_AT if lossless else sys.maxsize
         self._buf = bytearray()
         #: records since the last pump, marshalled together by _pack (the tick appends only)
         self._pending: list[tuple[Any, ...]] = []
@@ -268,7 +278,7 @@ class RecorderLink:
         self, channel_id: int, log_time_ns: int, message: Any, publish_time_ns: int | None = None
     ) -> None:
         # the sink cannot keep up (or is gone): lose messages, not ticks
-        if len(self._buf) > self.max_backlog or self.failed:
+        if len(self._buf) > self._drop_above or self.failed:
             self.dropped += 1
             return
         pub = log_time_ns if publish_time_ns is None else publish_time_ns
@@ -286,12 +296,15 @@ class RecorderLink:
         """``write(channel_id, log_time_ns, fmt % values, publish_time_ns)``, the formatting
         done by the sink (:func:`hilbridge.log.deferred.write_format`)."""
         # the sink cannot keep up (or is gone): lose messages, not ticks
-        if len(self._buf) > self.max_backlog or self.failed:
+        if len(self._buf) > self._drop_above or self.failed:
             self.dropped += 1
             return
         pub = log_time_ns if publish_time_ns is None else publish_time_ns
-        self._pending.append(("msgf", channel_id, log_time_ns, pub, fmt, values))
+        pending = self._pending
+        pending.append(("msgf", channel_id, log_time_ns, pub, fmt, values))
         self.messages += 1
+        if len(pending) >= self._pack_at:  # a batch sim's thousand steps between pumps
+            self._pack()
 
     def write_serial_bytes(
         self,
@@ -304,7 +317,7 @@ class RecorderLink:
         """A ``hilbridge.SerialBytes`` message of ``data``, made by the sink
         (:func:`hilbridge.log.deferred.serial_bytes_message`)."""
         # the sink cannot keep up (or is gone): lose messages, not ticks
-        if len(self._buf) > self.max_backlog or self.failed:
+        if len(self._buf) > self._drop_above or self.failed:
             self.dropped += 1
             return
         pub = log_time_ns if publish_time_ns is None else publish_time_ns
