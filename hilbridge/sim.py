@@ -138,10 +138,14 @@ def open_log(path: str, metadata: Mapping[str, Mapping[str, str]], *, process: b
     If the recorder process dies, the next pump raises
     :class:`~hilbridge.errors.RecorderError` saying how (its exit status and stderr). A
     killed sim (even SIGKILL) closes the pipe; the recorder then finishes the file with what
-    it was sent. It is not the default because it is no faster here: the loop does a quarter
-    fewer instructions per step, but shipping them costs about what formatting did (on the
-    2-core VM, idle: 0.30x the fast path's steps/s against 0.31x inline; with the other core
-    busy, 0.18x against 0.29x). A process allowed a single core (``taskset``, a cgroup)
+    it was sent. It is not the default because it was no faster here (on the 2-core VM,
+    idle: 0.30x the fast path's steps/s against 0.31x inline; with the other core busy, 0.18x
+    against 0.29x), though not for want of a writer: the loop's thread needs a fifth less CPU
+    a step than the inline loop (28-29 us against 36 us, the fast path 10.9 us), the recorder
+    process some 16 us, and the loop never waits for the pipe; its wall time a step runs above
+    its CPU time, the two processes sharing the cores with everything else
+    (``benchmarks/bench_sweep.py``: the CPU of both, and a run with them pinned apart). A
+    process allowed a single core (``taskset``, a cgroup)
     writes inline either way: a recorder sharing the loop's only core would only add its
     work to the loop's.
     """
