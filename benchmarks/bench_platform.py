@@ -1,7 +1,7 @@
 """The machine's own floor for a real-time loop: how often the processor the emulator runs on
 is taken away, with no hilbridge code involved. Compare bench_realtime's overruns with these.
 
-    python benchmarks/bench_platform.py [--seconds 30]
+    python benchmarks/bench_platform.py [--seconds 30] [--rt-priority N]
     python benchmarks/bench_platform.py --gaps-json [--seconds 10]
     python benchmarks/bench_platform.py --ticks-json [--seconds 10]
 
@@ -30,6 +30,7 @@ import argparse
 import gc
 import json
 import os
+import sys
 import time
 
 
@@ -88,9 +89,24 @@ def main() -> None:
         "--ticks-json", action="store_true", help="the bridge's loop with an empty tick, as JSON"
     )
     ap.add_argument("--spin-us", type=float, help="--ticks-json: the wait's spin (µs)")
+    ap.add_argument(
+        "--rt-priority",
+        type=int,
+        default=0,
+        help="SCHED_FIFO at this priority, as hilbridge run --rt-priority (0: off): the floor "
+        "of a loop given that priority",
+    )
     args = ap.parse_args()
     cpu = sorted(os.sched_getaffinity(0))[-1]
     os.sched_setaffinity(0, {cpu})
+    if args.rt_priority > 0:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(args.rt_priority))
+        except PermissionError as exc:
+            sys.exit(
+                f"bench_platform: --rt-priority {args.rt_priority}: {exc} (needs root or "
+                "CAP_SYS_NICE)"
+            )
     gc.disable()
     if args.ticks_json:
         spin = None if args.spin_us is None else round(args.spin_us * 1e3)
