@@ -31,6 +31,36 @@ from hilbridge.protocols.nmea import MAX_LINE, sentence_fields
 SEQ_MODULO = 65536
 MAX_COUNT = 2**32 - 1
 
+#: the checksum by digits: the XOR of a record's body is that of "ADXL" and its four commas
+#: (an even number of equal bytes: they cancel) and of each number's decimal digits, whatever
+#: their order. A number below 10⁴ looks its digits' XOR up (_DIGITS[n]: the digits of str(n));
+#: a larger one takes it four digits at a time (_DIGITS4[r]: the digits of "%04d" % r). Four
+#: look-ups instead of a reduce over the 25-odd bytes of every record (the ADXL202's 1 kHz)
+_TABLE = 10_000
+_HEAD = reduce(xor, b"ADXL,,,,", 0)
+#: "%02X" % cs of every checksum, as bytes: the record takes its two digits as they are (a
+#: %02X in a bytes format goes through a str: some 700 instructions, a tenth of the record)
+_HEX = [b"%02X" % cs for cs in range(256)]
+_ZERO = ord("0")
+_PAIRS = [(_ZERO + a) ^ (_ZERO + b) for a in range(10) for b in range(10)]  # "%02d" % n
+_DIGITS4 = [hi ^ lo for hi in _PAIRS for lo in _PAIRS]  # "%04d" % n
+# str(n) is "%04d" % n without its leading zeros: three (n < 10) or one (n < 1000) leave a "0"
+_DIGITS = (
+    [x ^ _ZERO for x in _DIGITS4[:10]]
+    + _DIGITS4[10:100]
+    + [x ^ _ZERO for x in _DIGITS4[100:1000]]
+    + _DIGITS4[1000:]
+)
+
+
+def _digits_xor(n: int) -> int:
+    """The XOR of the ASCII digits of ``str(n)``, ``n >= 0`` (see :data:`_DIGITS`)."""
+    x = 0
+    while n >= _TABLE:
+        n, r = divmod(n, _TABLE)
+        x ^= _DIGITS4[r]
+    return x ^ _DIGITS[n]
+
 
 @dataclass(frozen=True, slots=True)
 class AdxlCapture:
@@ -48,12 +78,19 @@ class AdxlCapture:
 
 
 def encode_capture(seq: int, t1_x: int, t1_y: int, t2: int) -> bytes:
-    """``$ADXL,…``; ``seq`` wraps modulo 65536. Counts must be 0 … 2³²−1 and T1 ≤ T2 > 0
+    """``$ADXL,…``; ``seq`` wraps modulo 65536. Counts are ints, 0 … 2³²−1, and T1 ≤ T2 > 0
     (ValueError otherwise: a sensor model bug, not line noise)."""
     if 0 < t2 <= MAX_COUNT and 0 <= t1_x <= t2 and 0 <= t1_y <= t2:  # every record at 1 kHz
-        # frame()'s bytes without its calls (this runs every tick): the body, its checksum
-        raw = f"ADXL,{seq % SEQ_MODULO},{t1_x},{t1_y},{t2}".encode("ascii")
-        return b"$%s*%02X\r\n" % (raw, reduce(xor, raw, 0))  # checksum(raw), no frame
+        # frame()'s bytes in one format (this runs every tick), the checksum by digits
+        s, d = seq % SEQ_MODULO, _DIGITS
+        cs = (
+            _HEAD
+            ^ (d[s] if s < _TABLE else _digits_xor(s))
+            ^ (d[t1_x] if t1_x < _TABLE else _digits_xor(t1_x))
+            ^ (d[t1_y] if t1_y < _TABLE else _digits_xor(t1_y))
+            ^ (d[t2] if t2 < _TABLE else _digits_xor(t2))
+        )
+        return b"$ADXL,%d,%d,%d,%d*%s\r\n" % (s, t1_x, t1_y, t2, _HEX[cs])
     for name, count in (("t1_x", t1_x), ("t1_y", t1_y), ("t2", t2)):  # what is wrong
         if not 0 <= count <= MAX_COUNT:
             raise ValueError(f"{name} = {count} is not a 32-bit count")

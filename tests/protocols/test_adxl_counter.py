@@ -9,10 +9,12 @@ from hypothesis import strategies as st
 from hilbridge.protocols.adxl_counter import (
     AdxlCapture,
     AdxlCaptureParser,
+    _digits_xor,
     decode_capture,
     encode_capture,
 )
 from hilbridge.protocols.errors import ErrorKind, Rejected
+from hilbridge.protocols.nmea import checksum, frame
 from tests.protocols.strategies import check_never_raises, golden, lines, mutations_of, sentence
 
 GOLDEN = [
@@ -37,6 +39,21 @@ def test_round_trip(seq: int, t2: int, data: st.DataObject) -> None:
     assert decode_capture(encode_capture(seq, t1x, t1y, t2)[:-2]) == AdxlCapture(
         seq % 65536, t1x, t1y, t2
     )
+
+
+def test_checksum_by_digits_is_the_xor_of_the_digits() -> None:
+    # every number below 10⁵ (each table entry, and a step of four digits over it), and
+    # numbers of up to ten digits (2³² − 1: three steps), zeros inside them too
+    numbers = [*range(100_000), 10**8, 100_000_001, 999_999_999, 10**9, 2**32 - 1]
+    assert [_digits_xor(n) for n in numbers] == [checksum(b"%d" % n) for n in numbers]
+
+
+@given(st.integers(0, 10**6), st.integers(1, 20_000) | st.integers(1, 2**32 - 1), st.data())
+def test_record_is_the_nmea_frame_of_its_body(seq: int, t2: int, data: st.DataObject) -> None:
+    # the record's one format and its checksum by digits: frame()'s bytes (reduce over them)
+    t1x, t1y = data.draw(st.integers(0, t2)), data.draw(st.integers(0, t2))
+    body = f"ADXL,{seq % 65536},{t1x},{t1y},{t2}"
+    assert encode_capture(seq, t1x, t1y, t2) == frame(body)
 
 
 @pytest.mark.parametrize(
