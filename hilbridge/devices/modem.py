@@ -96,6 +96,11 @@ class ModemDevice(Device):
         self._medium: Medium = Medium(True)
         self._up: bool | None = None
         self._next_check_ns = 0
+        #: a packet on its way either way (a packetiser or the link not idle): emit's work;
+        #: False, and the usual tick's service tests one attribute, not three properties.
+        #: Only receive (bytes fed, datagrams offered) and emit change what it sums up, and
+        #: each sets it again at its end
+        self._busy = False
         port.on_fault = lambda d, data: self.injected_fault(
             d.t_ns, f"{d.message()} ({len(data)} bytes)"
         )
@@ -117,12 +122,23 @@ class ModemDevice(Device):
                 if data:
                     self.log_bytes(self._top_rx, t_ns, data)
                     self._from_topside.feed(data, t_ns)
+            self._busy = self._underway()
             return ()
         for datagram, _sender in top.read():
             self.log_bytes(self._top_rx, t_ns, datagram)
             for chunk in split_datagram(datagram, self.profile.max_packet_bytes, t_ns):
                 self._offer(TO_VEHICLE, chunk.payload, chunk.ready_ns)
+        self._busy = self._underway()
         return ()
+
+    def _underway(self) -> bool:
+        """Whether a packet is on its way: bytes in a packetiser, or the link not idle."""
+        from_topside = self._from_topside
+        return (
+            not self._from_vehicle.idle
+            or not self.link.idle
+            or (from_topside is not None and not from_topside.idle)
+        )
 
     def service(self, t_ns: int) -> None:
         # Device.service: emit, then both ends' paced output, each end's service called only
@@ -130,15 +146,9 @@ class ModemDevice(Device):
         # (datagrams leave at once: its service moves nothing); two calls fewer every tick
         if self.closed:
             return
-        # emit's work only when it has some (its own tests, before its call: most ticks,
-        # no packet on its way either way and no path check due)
-        from_topside = self._from_topside
-        if (
-            t_ns >= self._next_check_ns
-            or not self._from_vehicle.idle
-            or not self.link.idle
-            or (from_topside is not None and not from_topside.idle)
-        ):
+        # emit's work only when it has some (most ticks, no packet on its way either way and
+        # no path check due: _busy, what emit and receive last found, not its three tests)
+        if self._busy or t_ns >= self._next_check_ns:
             self.emit(t_ns)
         port = self.port
         if port.tx_queue or port.reply_queue:
@@ -162,6 +172,7 @@ class ModemDevice(Device):
         if t_ns >= self._next_check_ns:
             self._next_check_ns = t_ns + LINK_CHECK_NS
             self._path("", t_ns)
+        self._busy = self._underway()
 
     def input_fds(self) -> tuple[int, ...] | None:
         """Both ends (a pty and a pty or UDP socket), when the poller serves them."""
