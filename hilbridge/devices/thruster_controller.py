@@ -64,8 +64,9 @@ class _ControllerBase(Device):
         self._pending: list[ThrusterStatus | ControllerStatus] = []
 
     def command(self, t_ns: int) -> tuple[float, ...]:
-        """The thrust setpoints now in force (the emulator's thrust source)."""
-        return self.logic.command()
+        """The thrust setpoints now in force (the emulator's thrust source): the logic's
+        :attr:`~hilbridge.devices.thruster_logic.ThrusterControllerLogic.thrust_n`."""
+        return self.logic.thrust_n
 
     def on_reading(self, sensor: str, reading: Any, t_ns: int) -> None:
         self._rpm, self._current = tuple(reading.rpm), tuple(reading.current_a)
@@ -212,8 +213,10 @@ class CanThrusterController(_ControllerBase):
     def poll(self, t_ns: int) -> None:
         idle = self._idle_input
         if idle is not None and idle():  # most ticks: no frame, no line, only the watchdog
-            if not self.closed:
-                happened = self.logic.check_watchdog(t_ns)  # after_input, written in
+            logic = self.logic
+            # after_input, written in: the watchdog's call only once it can trip
+            if t_ns > logic.watchdog_due_ns and not self.closed:
+                happened = logic.check_watchdog(t_ns)
                 if happened:
                     self._log(t_ns, happened)
             return

@@ -23,6 +23,9 @@ from hilbridge.protocols.thruster_messages import (
     ThrusterFault,
 )
 
+#: a watchdog that cannot trip (disarmed, tripped already, or no setpoint yet)
+NEVER_NS = 2**63 - 1
+
 
 @dataclass(frozen=True)
 class Happening:
@@ -38,10 +41,16 @@ class ThrusterControllerLogic:
         self.n = bank.count
         self.watchdog_timeout_ns = watchdog_timeout_ns
         self.armed = armed
-        self.setpoints_n = [0.0] * self.n
+        #: setpoints_n as a tuple, made when they change: the thrust command of every tick is
+        #: this very tuple while they hold (the plant sees at once that nothing is new)
+        self.thrust_n: tuple[float, ...] = ()
+        self._setpoints([0.0] * self.n)
         self.faults = [ThrusterFault.NONE] * self.n
         self.last_setpoint_ns: int | None = None
         self.watchdog_tripped = False
+        #: the model time after which :meth:`check_watchdog` trips (armed, not tripped, a
+        #: setpoint seen); else never: the controller's tick tests this one int, no call
+        self.watchdog_due_ns = NEVER_NS
         self.clamped_count = 0
         self.watchdog_trip_count = 0
         self.unknown_id_count = 0
@@ -51,8 +60,22 @@ class ThrusterControllerLogic:
         self.level_range = (min(levels), max(levels)) if levels else None
 
     def command(self) -> tuple[float, ...]:
-        """The thrust each thruster is driven to now (N)."""
-        return tuple(self.setpoints_n)
+        """The thrust each thruster is driven to now (N): :attr:`thrust_n`."""
+        return self.thrust_n
+
+    def _setpoints(self, setpoints: list[float]) -> None:
+        """New setpoints (N per thruster), and :attr:`thrust_n` of them."""
+        self.setpoints_n = setpoints
+        self.thrust_n = tuple(setpoints)
+
+    def _watch(self) -> None:
+        """:attr:`watchdog_due_ns` from what it depends on (armed, tripped, last setpoint)."""
+        last = self.last_setpoint_ns
+        self.watchdog_due_ns = (
+            last + self.watchdog_timeout_ns
+            if self.armed and not self.watchdog_tripped and last is not None
+            else NEVER_NS
+        )
 
     def handle(self, cmd: SetpointCommand | ArmCommand, t_ns: int) -> list[Happening]:
         if isinstance(cmd, ArmCommand):
@@ -63,8 +86,9 @@ class ThrusterControllerLogic:
         if arm == self.armed:
             return []
         self.armed = arm
+        self._watch()
         if not arm:
-            self.setpoints_n = [0.0] * self.n
+            self._setpoints([0.0] * self.n)
             return [Happening("info", "disarmed: all thrusters to zero")]
         self.faults = [f & ~ThrusterFault.NOT_ARMED for f in self.faults]
         return [Happening("info", "armed")]
@@ -86,6 +110,7 @@ class ThrusterControllerLogic:
             self.watchdog_tripped = False
             self.faults = [f & ~ThrusterFault.WATCHDOG_TIMEOUT for f in self.faults]
             out.append(Happening("info", "watchdog: setpoints resumed"))
+        self._watch()
         clamped = bool(cmd.out_of_range)
         if cmd.mode == SetpointMode.SPEED_LEVEL and self.level_range is None:
             self.malformed_count += 1
@@ -129,6 +154,7 @@ class ThrusterControllerLogic:
                 )
             return out
         self.setpoints_n[i] = thrust
+        self.thrust_n = tuple(self.setpoints_n)
         return out
 
     def check_watchdog(self, t_ns: int) -> list[Happening]:
@@ -138,8 +164,9 @@ class ThrusterControllerLogic:
         if t_ns - self.last_setpoint_ns <= self.watchdog_timeout_ns:
             return []
         self.watchdog_tripped = True
+        self.watchdog_due_ns = NEVER_NS
         self.watchdog_trip_count += 1
-        self.setpoints_n = [0.0] * self.n
+        self._setpoints([0.0] * self.n)
         self.faults = [f | ThrusterFault.WATCHDOG_TIMEOUT for f in self.faults]
         quiet = (t_ns - self.last_setpoint_ns) / 1e6
         return [

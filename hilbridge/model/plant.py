@@ -100,7 +100,13 @@ class Plant:
 
     def set_command(self, command_n: Sequence[float]) -> tuple[float, ...]:
         """Thrust command per thruster (N), saturated at the thrusters' limit; returns it."""
-        if command_n == self._requested:  # the usual case at 1 kHz: nothing new
+        # the usual case at 1 kHz: nothing new (the very tuple of the tick before, from a
+        # source that keeps it while its setpoints hold: one identity test)
+        if command_n is self._requested:
+            return self.command
+        if command_n == self._requested:  # equal values anew (a setpoint sent again)
+            if type(command_n) is tuple:  # the next tick's test is the identity one again
+                self._requested = command_n
             return self.command
         self._requested = tuple(command_n)
         cmd = self.vehicle.thrusters.saturate(command_n)

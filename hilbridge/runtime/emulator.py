@@ -158,8 +158,12 @@ class Emulator:
             for dev in self._always_polled:
                 dev.poll(t_ns)
         step = self.step
-        if self.thrust_source is not None:
-            step.command(self.thrust_source.command(t_ns))
+        source = self.thrust_source
+        if source is not None:
+            if faults is None or not faults.active:  # step.command's usual case, written in
+                self.plant.set_command(source.command(t_ns))
+            else:  # a scenario's thruster faults act on the command
+                step.command(source.command(t_ns))
         t1 = perf()
         step.advance(t_ns, dt_ns)
         t2 = perf()

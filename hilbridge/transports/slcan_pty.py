@@ -61,6 +61,11 @@ class SlcanPtyTransport:
         self.spec = "slcan-pty"
         self.bitrate = bitrate
         self.port = PtyPort(link, USB_SERIAL_BAUD, poller=poller, group=group)
+        #: whether :meth:`poll` would read nothing and change nothing now: the tick's poll saw
+        #: no event on the pty and a client is there. The pty's own
+        #: :meth:`~hilbridge.transports.pty.PtyPort.idle_input`, bound once: the thruster
+        #: controller asks it at every tick, through no frame of this transport's
+        self.idle_input: Callable[[], bool] = self.port.idle_input
         self.parser = SlcanParser()
         #: the client's channel (``O`` opens it, ``C`` closes it): frames pass only while open
         self.open = False
@@ -84,11 +89,6 @@ class SlcanPtyTransport:
     def has_client(self) -> bool:
         self.port.read_probe()
         return self.port.connected
-
-    def idle_input(self) -> bool:
-        """Whether :meth:`poll` would read nothing and change nothing now: the tick's poll
-        saw no event on the pty and a client is there (:meth:`PtyPort.idle_input`)."""
-        return self.port.idle_input()
 
     def poll(self, t_ns: int, max_frames: int = 256) -> list[can.Message]:
         data = self.port.read(t_ns)

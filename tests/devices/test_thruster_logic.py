@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from hilbridge.devices.thruster_logic import ThrusterControllerLogic
 from hilbridge.model.vehicle import Vehicle
@@ -95,3 +97,39 @@ def test_a_speed_level_for_thrusters_without_levels_is_refused_not_a_crash() -> 
     assert "no speed levels" in out[-1].message
     logic.handle(thrust(1, 5.0), MS)  # newtons still work
     assert logic.command()[0] == 5.0
+
+
+_STEPS = st.lists(
+    st.tuples(
+        st.sampled_from(["arm", "disarm", "setpoint", "bad_setpoint", "wait"]),
+        st.integers(0, 900 * MS),
+    ),
+    max_size=30,
+)
+
+
+@settings(deadline=None)
+@given(steps=_STEPS, armed=st.booleans())
+def test_the_watchdogs_due_time_says_when_its_check_trips(
+    vehicle: Vehicle, steps: list[tuple[str, int]], armed: bool
+) -> None:
+    # the controller's tick calls check_watchdog only once t > watchdog_due_ns: the check must
+    # trip exactly then, whatever came before (arming, setpoints, trips, a thruster it lacks);
+    # and command() is the setpoints, as one tuple that changes only with them
+    logic = ThrusterControllerLogic(vehicle.thrusters, 500 * MS, armed)
+    t = 0
+    for what, dt in steps:
+        t += dt
+        before = logic.command()
+        if what == "arm" or what == "disarm":
+            logic.handle(ArmCommand(what == "arm"), t)
+        elif what == "setpoint":
+            logic.handle(thrust(2, 3.0), t)
+        elif what == "bad_setpoint":
+            logic.handle(thrust(99, 3.0), t)
+        else:
+            due = logic.watchdog_due_ns
+            assert bool(logic.check_watchdog(t)) is (t > due)
+        assert logic.command() == tuple(logic.setpoints_n)
+        if what in ("wait", "bad_setpoint"):
+            assert logic.command() is before or logic.watchdog_tripped

@@ -59,3 +59,16 @@ def test_plant_and_mission_saturate_in_reverse(bluerov: Vehicle) -> None:
     plan = build_plan(load_mission_profile("bluerov2_dive_turn"), bluerov.thrusters)
     assert plan.thruster_names == bluerov.thrusters.names
     assert not any(s.saturated for s in plan.segments)
+
+
+def test_a_command_sent_again_changes_nothing(bluerov: Vehicle) -> None:
+    # the same tuple again, an equal one anew (a setpoint resent), then a list of the same
+    # values: the plant's command stays the one it saturated; a new value replaces it
+    plant = Plant(bluerov, 1_000_000, 0)
+    first = plant.set_command((-45.0, 10.0) + (0.0,) * 6)
+    assert first == (-REVERSE, 10.0) + (0.0,) * 6
+    assert plant.set_command((-45.0, 10.0) + (0.0,) * 6) is first
+    assert plant.set_command(tuple([-45.0, 10.0] + [0.0] * 6)) is first
+    assert plant.set_command([-45.0, 10.0] + [0.0] * 6) == first  # saturated again, equal
+    assert plant.command is first
+    assert plant.set_command((5.0,) * 8) == (5.0,) * 8 == plant.command
