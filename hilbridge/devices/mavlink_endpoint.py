@@ -38,6 +38,7 @@ from hilbridge.profiles.bridge import Mavlink
 from hilbridge.protocols.errors import ErrorKind
 from hilbridge.protocols.mavlink_telemetry import MESSAGE_IDS, MESSAGE_NAMES, clamp_int
 from hilbridge.seeding import stream
+from hilbridge.sensors.adxl202 import Adxl202Reading
 from hilbridge.transports.bus_model import FaultModel
 from hilbridge.transports.mavlink import MavlinkLink, Message, mavlink2
 from hilbridge.units import NS_PER_S
@@ -163,7 +164,11 @@ class MavlinkEndpoint(Device):
             self.bad_input(t_ns, "unhandled", f"{msg.get_type()}: {exc!r}")
 
     def on_reading(self, sensor: str, reading: Any, t_ns: int) -> None:
-        if not self.telemetry.update(sensor, reading, t_ns):
+        telemetry = self.telemetry
+        if isinstance(reading, Adxl202Reading):  # Telemetry.update's first case written in:
+            telemetry.adxl = reading  # one at every physics step, sent at SCALED_IMU's 10 Hz
+            telemetry.seen[sensor] = (t_ns, True)
+        elif not telemetry.update(sensor, reading, t_ns):
             self.count("readings_ignored")
 
     def service(self, t_ns: int) -> None:

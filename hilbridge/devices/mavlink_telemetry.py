@@ -71,7 +71,8 @@ class Telemetry:
     def update(self, sensor: str, reading: object, t_ns: int) -> bool:
         """Take a reading; False if it is not one this telemetry uses."""
         nav = self.nav
-        if isinstance(reading, Adxl202Reading):  # first: one at every physics step
+        # first: one at every physics step (MavlinkEndpoint.on_reading does it itself)
+        if isinstance(reading, Adxl202Reading):
             valid, self.adxl = True, reading
         elif isinstance(reading, CompassReading):
             valid = not (reading.inclinometer_out_of_range or reading.magnetometer_out_of_range)

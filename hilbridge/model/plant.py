@@ -226,7 +226,8 @@ class Plant:
         )
 
     def last_truth(self) -> Truth:
-        """The truth at the start of the last step (t_k)."""
+        """The truth at the start of the last step (t_k). (PhysicsStep.observe builds the same
+        tuple itself for the sensors due at every step.)"""
         s, d = self.last_state, self.last_derivative
         # Truth(...) without its Python __new__
         return _new(

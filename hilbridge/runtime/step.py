@@ -36,7 +36,7 @@ from hilbridge.scenarios.timeline import FaultTimeline
 from hilbridge.sensors.suite import Delivery, SensorSuite
 from hilbridge.units import NS_PER_S
 
-#: ``_new(Delivery, fields)``: the named tuple made without its Python-level ``__new__``
+#: ``_new(Truth, fields)``: the named tuple made without its Python-level ``__new__``
 _new = tuple.__new__
 
 
@@ -149,8 +149,9 @@ class PhysicsStep:
             log_contact_events(self.recorder, plant.contact, wall)
         k = plant.k - 1
         s = plant.last_state
+        nu_dot: tuple[float, ...] | None = None  # ν̇ at t_k: the record's, the sensors' too
         if k % self.truth_every == 0:
-            d = plant.last_derivative
+            nu_dot = plant.last_derivative[6:]
             self._write_fmt(
                 self._truth_ch,
                 t_ns,
@@ -158,7 +159,7 @@ class PhysicsStep:
                 (
                     t_ns / NS_PER_S,
                     *s,
-                    *d[6:],
+                    *nu_dot,
                     *plant.last_thrust,
                     *plant.last_tau,
                     *plant.last_current,
@@ -183,7 +184,20 @@ class PhysicsStep:
                 self._write_form,
             )
             return []
-        truth, faults = plant.last_truth(), self.faults
+        # plant.last_truth() written in, with the record's ν̇ (no call, one slice fewer)
+        truth: Truth = _new(
+            Truth,
+            (
+                plant.last_t_ns,
+                s[:6],
+                s[6:],
+                plant.last_derivative[6:] if nu_dot is None else nu_dot,
+                plant.last_thrust,
+                plant.command,
+                plant.last_current,
+            ),
+        )
+        faults = self.faults
         if faults is None or not faults.active:  # the emulator's usual step: no fault acting
             out = sensors.sample_hot(
                 truth,
@@ -228,7 +242,7 @@ class PhysicsStep:
                     write(channels[extra], t, form.to_json(), wall)
             if name in deliver:
                 repeat = faults.repeats(name) if faults is not None else 1
-                out.append(_new(Delivery, (name, reading, repeat)))
+                out.append((name, reading, repeat))
         return out
 
     def final(self, t_ns: int) -> None:

@@ -172,6 +172,24 @@ class Adxl202(Sensor[Adxl202Reading]):
             ),
         )
 
+    def sample_formed(
+        self, truth: Truth, t_ns: int
+    ) -> tuple[Adxl202Reading, str, tuple[float | int, ...]]:
+        """:meth:`sample` and its reading's :meth:`~Adxl202Reading.json_form` in one call:
+        (reading, format, values), the same reading and the same (format, values). The
+        emulator's step at every tick: a reading for the devices, its JSON formatted by the
+        recorder process (:meth:`hilbridge.sensors.suite.SensorSuite.sample_hot`)."""
+        dx, dy, c1x, c1y, c2, fx, fy = self._measure(truth, t_ns)
+        dzx, dzy, dsx, dsy = self._decoder
+        ax = (c1x / c2 - dzx) / dsx * STANDARD_GRAVITY_M_S2
+        ay = (c1y / c2 - dzy) / dsy * STANDARD_GRAVITY_M_S2
+        t2 = self.t2_s
+        return (
+            _new(Adxl202Reading, (t_ns, dx, dy, t2, c1x, c1y, c2, (ax, ay), (fx, fy))),
+            _FORMAT,
+            (t_ns / NS_PER_S, dx, dy, t2, c1x, c1y, c2, ax, ay, fx, fy),
+        )
+
     def sample_json(self, truth: Truth, t_ns: int) -> bytes:
         # the suite's path at 1 kHz: the same message without building the dataclass
         return (self._format % self._values(truth, t_ns)).encode()

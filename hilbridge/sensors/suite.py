@@ -73,6 +73,7 @@ class _Slot:
         "name",
         "period_ns",
         "sample_form",
+        "sample_formed",
         "sample_json",
         "sensor",
         "topic",
@@ -85,6 +86,10 @@ class _Slot:
         #: (format, values) of the same JSON, for a recorder process to format (the ADXL202)
         self.sample_form: Callable[[Truth, int], tuple[str, tuple[Any, ...]]] | None = getattr(
             sensor, "sample_form", None
+        )
+        #: the reading and its json_form() in one call (the ADXL202: SensorSuite.sample_hot)
+        self.sample_formed: Callable[[Truth, int], tuple[Any, str, tuple[Any, ...]]] | None = (
+            getattr(sensor, "sample_formed", None)
         )
         self.topic = sensor_topic(sensor.name)
         self.period_ns = sensor.period_ns
@@ -113,14 +118,12 @@ class Sample(NamedTuple):
     reading: Reading | None
 
 
-class Delivery(NamedTuple):
-    """A reading for the devices that subscribe to its sensor (``repeat`` times: a scenario's
-    ``sensor.wrong_rate`` above 1 makes a sensor talk too fast). A named tuple: made on the
-    tick for every reading a device takes, at a third of a frozen dataclass's cost."""
-
-    name: str
-    reading: Reading
-    repeat: int = 1
+#: A reading for the devices that subscribe to its sensor: (sensor name, reading, repeat), to
+#: hand over ``repeat`` times (a scenario's ``sensor.wrong_rate`` above 1 makes a sensor talk
+#: too fast; else 1). A plain tuple, unpacked by its taker: one is made on the tick for every
+#: reading a device takes (the ADXL202's at every step), and a named tuple's
+#: ``tuple.__new__`` and deallocation cost some 900 instructions more
+Delivery = tuple[str, Reading, int]
 
 
 #: ``_new(Sample, fields)`` is ``Sample(*fields)`` without the named tuple's Python-level
@@ -303,10 +306,11 @@ class SensorSuite:
         caller has no fault acting on readings now.
 
         A sensor in ``readings`` gives its reading, logged at once (its ``json_form()``
-        through ``write_fmt``, a sensor that offers ``sample_form``; else ``to_json()``
-        through ``write``) and, if in ``deliver``, returned as a :class:`Delivery`; any other
-        logs its JSON. The same writes, in the same order, as :meth:`sample_due` and the
-        caller's walk of its samples: no :class:`Sample` made, no list walked again."""
+        through ``write_fmt``, a sensor that offers ``sample_form``, both from one call of
+        its ``sample_formed`` if it has one; else ``to_json()`` through ``write``) and, if in
+        ``deliver``, returned as a :data:`Delivery`; any other logs its JSON. The same
+        writes, in the same order, as :meth:`sample_due` and the caller's walk of its
+        samples: no :class:`Sample` made, no list walked again."""
         t = truth.t_ns
         cold_due = self._cold_due_ns
         if t >= cold_due or not self._hot_json:
@@ -323,6 +327,14 @@ class SensorSuite:
                     while due <= t:
                         write(channel, due, sample_json(truth, due), wall)
                         due += period
+                elif slot.sample_formed is not None:  # the ADXL202 at every step: one call
+                    sample_formed, wanted = slot.sample_formed, name in deliver
+                    while due <= t:
+                        reading, fmt, values = sample_formed(truth, due)
+                        write_fmt(channel, due, fmt, values, wall)  # json_form's, as below
+                        if wanted:
+                            out.append((name, reading, 1))
+                        due += period
                 else:
                     sample, formed, wanted = slot.sensor.sample, slot.sample_form, name in deliver
                     while due <= t:
@@ -333,7 +345,7 @@ class SensorSuite:
                             fmt, values = reading.json_form()  # type: ignore[attr-defined]
                             write_fmt(channel, due, fmt, values, wall)
                         if wanted:
-                            out.append(_new(Delivery, (name, reading, 1)))
+                            out.append((name, reading, 1))
                         due += period
                 slot.due_ns = due
             if due < earliest:

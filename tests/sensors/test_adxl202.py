@@ -231,7 +231,9 @@ def test_the_message_is_the_readings_and_the_specific_force_the_mountings(
     sample(...).to_json() of a twin sensor to the byte, and the specific force is
     mounting.specific_force projected on the sensor's axes to the bit, signed zeros included."""
     profile = replace(shipped(vehicle), orientation_deg=orientation, position_m=(0.1, -0.2, 0.3))
-    fast, slow, deferred = (Adxl202(profile, SITE, stream(4, "sensor.adxl202")) for _ in range(3))
+    fast, slow, deferred, formed = (
+        Adxl202(profile, SITE, stream(4, "sensor.adxl202")) for _ in range(4)
+    )
     ux, uy = fast._ax, fast._ay
     for k, (eta, nu, nu_dot) in enumerate(truths):
         tr = Truth(k * PERIOD_NS, eta, nu, nu_dot, (0.0,) * 6, (0.0,) * 6, (0.0, 0.0, 0.0))
@@ -245,6 +247,11 @@ def test_the_message_is_the_readings_and_the_specific_force_the_mountings(
         # the reading sample() sets slot by slot is the one the dataclass's __init__ makes
         fmt, values = reading.json_form()
         assert (fmt % values).encode() == message
+        # sample_formed (the emulator's step): that reading and that form, from one call
+        again, fmt_again, values_again = formed.sample_formed(tr, k * PERIOD_NS)
+        assert again == reading and repr(again) == repr(reading)
+        assert (fmt_again, values_again) == (fmt, values)
+        assert [repr(v) for v in values_again] == [repr(v) for v in values]  # ±0.0 alike
         built = Adxl202Reading(*(getattr(reading, name) for name in Adxl202Reading._fields))
         assert built == reading and repr(built) == repr(reading)
         f = specific_force(tr, profile.position_m, SITE.gravity_m_s2)
