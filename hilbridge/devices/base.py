@@ -230,9 +230,10 @@ class Device(ABC):
 
     def service_gate(self) -> Any:
         """A port whose ``tx_queue`` and ``reply_queue`` (:class:`~hilbridge.transports.pty.
-        PtyPort`'s, read-only) both empty mean :meth:`service` would do nothing: the emulator
-        then skips the call. None (the default): service is called every tick. Asked once, at
-        the emulator's start: the answer is fixed for the run."""
+        PtyPort`'s, read-only) both empty mean :meth:`service` would do nothing, and so does
+        an empty ``reply_queue`` before the port's ``release_ns`` (no queued byte can leave
+        yet): the emulator then skips the call. None (the default): service is called every
+        tick. Asked once, at the emulator's start: the answer is fixed for the run."""
         return None
 
     def worked(self) -> None:

@@ -181,7 +181,9 @@ class Emulator:
                     for _ in range(repeat):  # a sensor.wrong_rate above 1: it talks too fast
                         dev.on_reading(name, reading, t_ns)
         for dev, gate in self._services:
-            if gate is None or gate.tx_queue or gate.reply_queue:
+            # a gate's port: answers to send, or bytes queued that may leave by now (a slow
+            # line's service, called every tick, found nothing gone most ticks)
+            if gate is None or gate.reply_queue or (gate.tx_queue and t_ns >= gate.release_ns):
                 dev.service(t_ns)
         t4 = perf()
         # one pipe write per few ticks: each write wakes the recorder process (~8 µs)

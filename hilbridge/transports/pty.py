@@ -201,6 +201,12 @@ class PtyPort:
         #: port's :meth:`service` would do nothing); only this class changes it
         self.tx_queue: deque[tuple[bytes, int]] = deque()
         self._queued = 0
+        #: no byte of tx_queue can leave before this model time (ns): a :meth:`service` call
+        #: before it releases nothing (it may still answer: ``reply_queue``). Set by a service
+        #: that found too few bytes gone (a slow line: a FIFO trigger's worth every few ticks),
+        #: when the first of them will be; bytes written since leave after those, so it stays
+        #: a lower bound. Read-only outside this class (the emulator's service gate)
+        self.release_ns = 0
         self._tail_ns = 0  # when the last queued byte will have left the line
         #: answers waiting for a gap (read-only outside this class, like tx_queue); when the
         #: device's next own output is expected
@@ -429,7 +435,15 @@ class PtyPort:
                 break
             done += len(data)
         if done == 0 or (done < TX_TRIGGER_BYTES and done < self._queued):
-            return 0  # fewer than a FIFO trigger's worth, and the line still busy: later
+            # fewer than a FIFO trigger's worth, and the line still busy: later, when the first
+            # min(trigger, queued) bytes have left (bytes leave in order, one byte_ns apart)
+            k = min(TX_TRIGGER_BYTES, self._queued)
+            for data, start in queue:
+                if k <= len(data):
+                    self.release_ns = start + k * byte_ns
+                    break
+                k -= len(data)
+            return 0
         chunks = []
         released = 0
         while queue:

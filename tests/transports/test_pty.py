@@ -245,3 +245,42 @@ def test_answers_to_bad_input_are_rate_limited_and_counted(tmp_path: Path) -> No
     assert p.dropped_error_replies == 500 - ERROR_REPLIES_PER_S
     assert p.counters()["dropped_error_replies"] == 500 - ERROR_REPLIES_PER_S
     p.close()
+
+
+def test_release_ns_says_when_queued_bytes_can_leave(tmp_path: Path) -> None:
+    """The emulator services a gated port only once t >= release_ns (with no answer waiting):
+    a port serviced so releases the same bytes at the same ticks as one serviced every tick
+    (a slow line: a FIFO trigger's worth every 8 ms at 9600 baud, sentences queued behind
+    others), and every call it skips would have released nothing."""
+    every, gated = PtyPort(tmp_path / "every", 9600), PtyPort(tmp_path / "gated", 9600)
+    writes = {
+        0: b"$HCHDT,86.2,T*15\r\n",
+        5 * MS: b"$PRES,101325,0.00*00\r\n",
+        40 * MS: b"AB",
+        41 * MS: b"$X*00\r\n",
+        120 * MS: b"0123456789",
+        121 * MS: b"C",
+    }
+    try:
+        released: tuple[list[int], list[int]] = ([], [])
+        skipped = 0
+        for k in range(220):
+            t = k * MS
+            if t in writes:
+                assert every.write(writes[t], t) == gated.write(writes[t], t)
+            released[0].append(every.service(t))
+            if gated.tx_queue and t < gated.release_ns:
+                skipped += 1
+                released[1].append(0)
+            else:
+                released[1].append(gated.service(t))
+        assert released[0] == released[1] and sum(released[0]) == sum(map(len, writes.values()))
+        assert skipped > 40  # 61 bytes, 64 ms of line: most of its ticks skipped
+        # the bound itself: a call before it releases nothing, one at it releases
+        every.write(b"$HCHDT,86.2,T*15\r\n", 300 * MS)
+        assert every.service(300 * MS) == 0 and every.release_ns == 300 * MS + 8 * 1_041_666
+        assert every.service(every.release_ns - 1) == 0
+        assert every.service(every.release_ns) == 8
+    finally:
+        every.close()
+        gated.close()
