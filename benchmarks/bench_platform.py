@@ -93,8 +93,10 @@ def main() -> None:
         "--rt-priority",
         type=int,
         default=0,
-        help="SCHED_FIFO at this priority, as hilbridge run --rt-priority (0: off): the floor "
-        "of a loop given that priority",
+        help="SCHED_FIFO at this priority (0: off). The gap probe never sleeps: at FIFO it "
+        "shows the kernel's real-time throttling (sched_rt_runtime_us, by default 0.95 s of "
+        "each second: a 50 ms gap a second), which a FIFO loop that spins all the time (hilbridge "
+        "run --rt-priority with --wait spin) meets too",
     )
     args = ap.parse_args()
     cpu = sorted(os.sched_getaffinity(0))[-1]

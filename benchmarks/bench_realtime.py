@@ -84,8 +84,9 @@ two seconds: stretched = on the CPU, its work ≥ 3× its mix's medians, or the 
 their own medians hold its overrun (at their usual pace it would have fit); own = its mix's
 medians themselves over the period, or its work over the period at its mix's pace.
 Targets: the bridge's rate of stalls over 1 ms not significantly above the probe's (the
-intervals overlap); own overruns: 0. With ``--rt-priority N`` the probes run at that SCHED_FIFO
-priority too: the floor of a loop given it, as the bridge is.
+intervals overlap); own overruns: 0. With ``--rt-priority N`` the bridge runs SCHED_FIFO and
+the probe does not: the probe is the floor of an ordinary thread (a spinning probe at FIFO would
+measure the kernel's real-time throttling instead: ``bench_platform.py --rt-priority``).
 For each bridge tick late by more than 1 ms that starts a stall, where its time went (from
 the overrun lines of the tick and the one before it): the tick before ran long (its class, the
 phase furthest over its mix's median, and which devices' jobs ran in it), the loop's roll of
@@ -820,10 +821,8 @@ def probe_window(args: argparse.Namespace, wait: str = "spin") -> dict[str, Any]
     as the bridge does, a sleep and a spin; ``--diagnose``)."""
     probe = [sys.executable, str(REPO / "benchmarks" / "bench_platform.py")]
     probe.append("--gaps-json" if wait == "spin" else "--ticks-json")
-    # the probe at the bridge's priority: the floor of a loop given SCHED_FIFO as it is
-    rt = getattr(args, "rt_priority", 0)
     got = subprocess.run(
-        [*probe, "--seconds", str(args.window), *(["--rt-priority", str(rt)] if rt else [])],
+        [*probe, "--seconds", str(args.window)],
         capture_output=True,
         text=True,
         check=True,
