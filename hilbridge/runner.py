@@ -44,6 +44,7 @@ from hilbridge.runtime.affinity import (
     helper_preexec,
     pin_self,
     plan_placement,
+    rt_throttle_warning,
     set_fifo,
     set_timer_slack,
 )
@@ -262,6 +263,10 @@ class _Run:
     def run(self, on_ready: OnReady | None) -> TickSummary:
         if self.opts.rt_priority:
             check_fifo(self.opts.rt_priority)  # refused before the recorder creates the log
+            if self.opts.clock == "realtime" and (
+                note := rt_throttle_warning(self.opts.rt_priority, self.setup.wait)
+            ):
+                print(f"hilbridge run: {note}", file=self.err, flush=True)
         recorder = self._start_recorder()
         announced = False
         try:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass
+from pathlib import Path
 
 
 @dataclass(frozen=True)
@@ -79,3 +80,28 @@ def check_fifo(priority: int) -> None:
             "without --rt-priority"
         ) from exc
     os.sched_setscheduler(0, policy, param)
+
+
+def rt_throttle_warning(priority: int, wait: str, proc: Path = Path("/proc/sys/kernel")) -> str:
+    """Why ``--rt-priority`` with ``--wait spin`` stalls the loop, if it does here ('' if not):
+    a SCHED_FIFO thread that never sleeps meets the kernel's real-time throttling, which stops
+    it for ``sched_rt_period_us - sched_rt_runtime_us`` of each period (by default 50 ms of
+    every second; measured here: ``benchmarks/bench_platform.py --rt-priority 50``). The
+    hybrid wait sleeps part of every tick and stays under the budget."""
+    if priority <= 0 or wait != "spin":
+        return ""
+    try:
+        runtime = int((proc / "sched_rt_runtime_us").read_text())
+        period = int((proc / "sched_rt_period_us").read_text())
+    except (OSError, ValueError):
+        return ""
+    if runtime < 0 or runtime >= period:  # -1: throttling off
+        return ""
+    stop_ms = (period - runtime) / 1e3
+    return (
+        f"warning: --rt-priority {priority} with --wait spin: a SCHED_FIFO loop that never "
+        f"sleeps is throttled by the kernel, stopped for {stop_ms:.0f} ms of every "
+        f"{period / 1e6:g} s (sched_rt_runtime_us = {runtime} of sched_rt_period_us = "
+        f"{period}); use --wait hybrid with --rt-priority, or turn the throttling off "
+        "(sysctl kernel.sched_rt_runtime_us=-1) on a machine where the loop may not hang it"
+    )
