@@ -138,14 +138,13 @@ def open_log(path: str, metadata: Mapping[str, Mapping[str, str]], *, process: b
     If the recorder process dies, the next pump raises
     :class:`~hilbridge.errors.RecorderError` saying how (its exit status and stderr). A
     killed sim (even SIGKILL) closes the pipe; the recorder then finishes the file with what
-    it was sent. It is not the default because it was no faster here (on the 2-core VM,
-    idle: 0.30x the fast path's steps/s against 0.31x inline; with the other core busy, 0.18x
-    against 0.29x), though not for want of a writer: the loop's thread needs a fifth less CPU
-    a step than the inline loop (28-29 us against 36 us, the fast path 10.9 us), the recorder
-    process some 16 us, and the loop never waits for the pipe; its wall time a step runs above
-    its CPU time, the two processes sharing the cores with everything else
-    (``benchmarks/bench_sweep.py``: the CPU of both, and a run with them pinned apart). A
-    process allowed a single core (``taskset``, a cgroup)
+    it was sent. The loop is pinned to the last allowed CPU and the recorder process to the
+    others, as ``hilbridge run`` places them (:func:`hilbridge.runtime.affinity.plan_placement`):
+    left to the scheduler, the two swap cores and the loop's thread needs 42 us of CPU a step
+    against 30 us pinned (the 41 s experiment, ``benchmarks/bench_sweep.py --seconds 41``:
+    0.28x the fast path's steps/s unpinned, 0.39x pinned, 0.29x inline). It is not the default
+    yet: with the other core busy (a sweep's workers) it was slower than inline (0.18x against
+    0.29x, measured unpinned). A process allowed a single core (``taskset``, a cgroup)
     writes inline either way: a recorder sharing the loop's only core would only add its
     work to the loop's.
     """
@@ -158,10 +157,13 @@ def open_log(path: str, metadata: Mapping[str, Mapping[str, str]], *, process: b
     if not process or len(os.sched_getaffinity(0)) < 2:
         return Recorder(path, metadata=metadata, chunk_size=CHUNK_SIZE)
 
+    from hilbridge.runtime.affinity import helper_preexec, pin_self, plan_placement
+
     def died(why: str) -> None:
         raise RecorderError(f"{path}: {why}")
 
-    return RecorderLink(
+    placement = plan_placement()  # two CPUs at least: checked above
+    link = RecorderLink(
         path,
         metadata=metadata,
         flush_interval_s=math.inf,
@@ -169,7 +171,12 @@ def open_log(path: str, metadata: Mapping[str, Mapping[str, str]], *, process: b
         chunk_size=CHUNK_SIZE,
         on_failure=died,
         lossless=True,
+        # the recorder keeps up with the loop (lossless: the loop waits for it): not niced
+        preexec_fn=helper_preexec(placement.helper_cpus, nice=0) if placement else None,
     )
+    if placement is not None:
+        pin_self(placement.loop_cpus)
+    return link
 
 
 def simulate(

@@ -195,3 +195,21 @@ def test_one_core_logs_inline(tmp_path: Path) -> None:
             assert isinstance(rec, Recorder)
     finally:
         os.sched_setaffinity(0, allowed)
+
+
+@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="needs two CPUs to place apart")
+def test_the_loop_and_its_recorder_process_are_pinned_apart(tmp_path: Path) -> None:
+    """As ``hilbridge run`` places them: the loop on the last allowed CPU, the recorder on the
+    others (left to the scheduler the two swap cores: 42 us of the loop's CPU a step, not 30)."""
+    from hilbridge.sim import open_log as open_sim_log
+
+    allowed = os.sched_getaffinity(0)
+    try:
+        with open_sim_log(str(tmp_path / "p.mcap"), {}, process=True) as link:
+            assert isinstance(link, RecorderLink)
+            link.wait_started()
+            assert os.sched_getaffinity(0) == {max(allowed)}
+            assert os.sched_getaffinity(link.pid) == allowed - {max(allowed)}
+    finally:
+        os.sched_setaffinity(0, allowed)
+    assert open_log(tmp_path / "p.mcap").summary() is not None
