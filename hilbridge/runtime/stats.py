@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import gc
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 
 from hilbridge.units import NS_PER_S
@@ -31,15 +31,19 @@ def _count(bins: dict[int, int], value_ns: int) -> None:
     bins[b] = bins.get(b, 0) + 1
 
 
-def _median_of_bins(bins: dict[int, int], n: int) -> int:
-    """The median of the ``n`` values counted in ``bins``, at the bins' resolution (the
-    lower edge of the bin that holds it, as the run's lateness quantiles)."""
-    target, seen = 0.5 * (n - 1), 0
-    for b in sorted(bins):
-        seen += bins[b]
+def _bin_quantile(counts: Iterable[tuple[int, int]], n: int, frac: float) -> int:
+    """The ``frac`` quantile of the ``n`` values counted as (bin, count) pairs in bin order, at
+    the bins' resolution: the lower edge of the bin that holds it (0 when ``n`` is 0). The
+    run's lateness and work histograms (dense: ``enumerate``) and its phases' medians of the
+    seconds (sparse: ``sorted(bins.items())``)."""
+    if n <= 0:
+        return 0
+    target, seen = frac * (n - 1), 0
+    for b, count in counts:
+        seen += count
         if seen > target:
             return b * _BIN_NS
-    return 0
+    return _BINS * _BIN_NS
 
 
 def _quantile(sorted_values: list[int], q: float) -> int:
@@ -257,20 +261,15 @@ class TickStats:
         """The whole run so far (from the per-second rolls), quantiles at 100 ns resolution."""
 
         def q(hist: list[int], frac: float) -> int:
-            if self._run_ticks == 0:
-                return 0
-            target = frac * (self._run_ticks - 1)
-            seen = 0
-            for i, count in enumerate(hist):
-                seen += count
-                if seen > target:
-                    return i * _BIN_NS
-            return _BINS * _BIN_NS
+            return _bin_quantile(enumerate(hist), self._run_ticks, frac)
 
         h, w = self._run_hist, self._run_work_hist
         n = self._seconds_with_phases
-        p50 = {k: _median_of_bins(self._second_p50[k], n) for k in PHASES} if n else {}
-        p99 = {k: _median_of_bins(self._second_p99[k], n) for k in PHASES} if n else {}
+
+        def median(bins: dict[str, dict[int, int]]) -> dict[str, int]:
+            return {k: _bin_quantile(sorted(bins[k].items()), n, 0.5) for k in PHASES} if n else {}
+
+        p50, p99 = median(self._second_p50), median(self._second_p99)
         return TickSummary(
             ticks=self._run_ticks,
             overruns=self._run_overruns,
